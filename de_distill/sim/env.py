@@ -1,0 +1,259 @@
+"""Gymnasium environment of the RGB-stacking benchmark in MuJoCo."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from de_distill.sim.arena import (
+    BASKET_CENTRE,
+    CAMERA_NAMES,
+    FINGER_TRAVEL,
+    MAX_OPENING,
+    SceneLayout,
+    prop_rgba,
+)
+from de_distill.sim.objects import COLOURS, RGBA, check_object_set, draw_objects, object_spec
+from de_distill.sim.scene import Scene
+from de_distill.sim.task import StackTask, is_stacked, shaped_reward, stage_rewards
+
+CONDITIONS: tuple[str, ...] = ("none", "background", "recolor", "four-objects", "single-object")
+"""Scene variations of the robustness study (``none`` is the benchmark scene)."""
+
+FLOOR_HEIGHT = float(BASKET_CENTRE[2])
+WORKSPACE_CENTRE = np.array([0.6, 0.0, 0.1698])
+WORKSPACE_SIZE = np.array([0.25, 0.25, 0.2])
+"""The benchmark's TCP box (full extents, m)."""
+WORKSPACE_LOW = WORKSPACE_CENTRE - WORKSPACE_SIZE / 2
+WORKSPACE_HIGH = WORKSPACE_CENTRE + WORKSPACE_SIZE / 2
+MAX_LINEAR_SPEED = 0.07
+"""Cartesian TCP speed limit (m/s) that action 1.0 maps to."""
+MAX_YAW_RATE = 1.0
+"""Wrist yaw rate limit (rad/s) that action 1.0 maps to."""
+YAW_LIMIT = np.pi / 2
+TARGET_LEASH = 0.02
+"""Max distance of the commanded hand position from the actual hand (m)."""
+YAW_LEASH = 0.25
+"""Max difference of commanded and actual wrist yaw (rad)."""
+STATE_NAMES: tuple[str, ...] = (
+    "tcp_x", "tcp_y", "tcp_z", "yaw_cos", "yaw_sin", "opening", "opening_velocity", "grasp",
+)
+"""Components of the proprioceptive ``state`` observation."""
+
+
+@dataclass
+class EnvConfig:
+    """Configuration of :class:`RGBStackingEnv`."""
+
+    object_set: str = "cubes"
+    """Object set: ``cubes``, ``set1``..``set5``, ``train`` or ``heldout``."""
+    image_size: int = 64
+    """Side of the square camera images (64 or 128)."""
+    cameras: tuple[str, ...] = CAMERA_NAMES
+    """Cameras rendered into the observation."""
+    render_images: bool = True
+    """Render RGB images into observations (off for fast privileged rollouts)."""
+    condition: str = "none"
+    """Scene variation, one of ``CONDITIONS``."""
+    control_dt: float = 0.05
+    """Control period (s): 20 Hz."""
+    max_steps: int = 400
+    """Episode length in control steps."""
+    success_hold_steps: int = 10
+    """Consecutive steps the stack must hold (gripper released) to count as success."""
+    terminate_on_success: bool = True
+    """End the episode once success is reached."""
+    settle_time: float = 1.0
+    """Max simulated time for objects to come to rest at reset (s)."""
+    extra: dict[str, Any] = field(default_factory=dict)
+    """Reserved for user wrappers; ignored by the environment."""
+
+
+class RGBStackingEnv(gym.Env):
+    """Stack TOP on BOTTOM with a Cartesian parallel-jaw gripper, 5-D action in [-1, 1].
+
+    Reset options: ``task`` (``"stack red on blue"``, ``"green-on-red"`` or a pair),
+    ``object_set`` (override for this and later episodes).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, config: EnvConfig | None = None, **overrides: Any) -> None:
+        config = config or EnvConfig()
+        for key, value in overrides.items():
+            if not hasattr(config, key):
+                raise TypeError(f"unknown environment option {key!r}")
+            setattr(config, key, value)
+        check_object_set(config.object_set)
+        if config.condition not in CONDITIONS:
+            raise ValueError(
+                f"unknown condition {config.condition!r}; choose from {', '.join(CONDITIONS)}"
+            )
+        unknown = set(config.cameras) - set(CAMERA_NAMES)
+        if unknown:
+            raise ValueError(f"unknown cameras {sorted(unknown)}; choose from {CAMERA_NAMES}")
+        self.config = config
+        self.render_mode = "rgb_array"
+        self.n_substeps = round(config.control_dt / 0.005)
+        self.task = StackTask()
+        self.scene: Scene | None = None
+        self._steps = 0
+        self._held = 0
+        # Build a first scene now: it fixes the physics-state size and checks the meshes.
+        state_size = self._ensure_scene(self._layout(np.random.default_rng(0))).state_size()
+        size = config.image_size
+        spaces: dict[str, gym.Space] = {
+            "state": gym.spaces.Box(-np.inf, np.inf, (len(STATE_NAMES),), np.float32),
+            "physics": gym.spaces.Box(-np.inf, np.inf, (state_size,), np.float64),
+        }
+        if config.render_images:
+            for cam in config.cameras:
+                spaces[cam] = gym.spaces.Box(0, 255, (size, size, 3), np.uint8)
+        self.observation_space = gym.spaces.Dict(spaces)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (5,), np.float32)
+
+    # --- scene construction ------------------------------------------------------------
+    def _layout(self, rng: np.random.Generator) -> SceneLayout:
+        specs = draw_objects(self.config.object_set, rng)
+        names: tuple[str, ...] = COLOURS
+        if self.config.condition == "single-object":
+            names = (self.task.top, self.task.bottom)
+        objects = tuple((n, specs[n]) for n in names)
+        if self.config.condition == "four-objects":
+            objects += (("extra", object_spec("s0")),)
+        return SceneLayout(objects=objects, background=self.config.condition == "background")
+
+    def _ensure_scene(self, layout: SceneLayout) -> Scene:
+        if self.scene is None or self.scene.layout != layout:
+            if self.scene is not None:
+                self.scene.close()
+            self.scene = Scene(layout, self.config.image_size)
+        return self.scene
+
+    def _sample_initial_state(self, scene: Scene, rng: np.random.Generator) -> None:
+        m, d = scene.model, scene.data
+        mujoco.mj_resetData(m, d)
+        hand = np.array([rng.uniform(0.5, 0.7), rng.uniform(-0.14, 0.14),
+                         rng.uniform(0.22, WORKSPACE_HIGH[2])])
+        scene.set_hand_pose(hand, rng.uniform(-np.pi / 4, np.pi / 4))
+        placed: list[tuple[np.ndarray, float]] = []
+        for name in scene.object_names:
+            quat = _uniform_quaternion(rng)
+            scene.set_object_pose(name, np.zeros(3), quat)
+            mujoco.mj_kinematics(m, d)
+            verts = scene.object_vertices(name) - scene.object_pos(name)
+            radius = float(np.linalg.norm(verts[:, :2], axis=1).max())
+            lift = 0.0
+            for _ in range(200):
+                xy = np.array([rng.uniform(0.5, 0.7), rng.uniform(-0.1, 0.1)])
+                if all(np.linalg.norm(xy - p) > radius + r + 0.005 for p, r in placed):
+                    break
+            else:  # no free spot: drop it from above the others
+                lift = 0.08 * len(placed)
+            placed.append((xy, radius))
+            z = FLOOR_HEIGHT + 0.005 - verts[:, 2].min() + lift
+            scene.set_object_pose(name, np.array([xy[0], xy[1], z]), quat)
+        for name in scene.object_names:
+            recolor = self.config.condition == "recolor" and name in self.task.distractors
+            m.geom_rgba[scene.object_geom[name]] = RGBA["yellow"] if recolor else prop_rgba(name)
+        d.ctrl[:] = 0.0
+        mujoco.mj_forward(m, d)
+        # Let the props settle, with the gripper held in place.
+        chunk = 20
+        for _ in range(int(self.config.settle_time / m.opt.timestep) // chunk):
+            mujoco.mj_step(m, d, nstep=chunk)
+            if max(scene.object_speed(n) for n in scene.object_names) < 1e-2:
+                break
+
+    # --- gym API -----------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        if "object_set" in options:
+            self.config.object_set = check_object_set(options.pop("object_set"))
+        if "task" in options:
+            self.task = StackTask.parse(options.pop("task"))
+        if options:
+            raise ValueError(f"unknown reset options {sorted(options)}; use task, object_set")
+        scene = self._ensure_scene(self._layout(self.np_random))
+        self._sample_initial_state(scene, self.np_random)
+        self._steps = 0
+        self._held = 0
+        return self._observation(), self._info(stacked=False)
+
+    def step(self, action: np.ndarray):
+        if self.scene is None:
+            raise RuntimeError("call reset() before step()")
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (5,):
+            raise ValueError(f"action must have shape (5,) [vx, vy, vz, wz, grip], got {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action contains NaN or inf: {action.tolist()}")
+        action = np.clip(action, -1.0, 1.0)
+        scene, dt = self.scene, self.config.control_dt
+        target, yaw = scene.mocap_pose()
+        tcp, hand_yaw = scene.tcp_pos(), scene.tcp_yaw()
+        target = target + action[:3] * MAX_LINEAR_SPEED * dt
+        target = np.clip(target, tcp - TARGET_LEASH, tcp + TARGET_LEASH)
+        target = np.clip(target, WORKSPACE_LOW, WORKSPACE_HIGH)
+        yaw = float(np.clip(yaw + action[3] * MAX_YAW_RATE * dt, hand_yaw - YAW_LEASH,
+                            hand_yaw + YAW_LEASH))
+        yaw = float(np.clip(yaw, -YAW_LIMIT, YAW_LIMIT))
+        scene.set_mocap_pose(target, yaw)
+        scene.data.ctrl[:] = FINGER_TRAVEL if action[4] > 0.0 else 0.0
+        mujoco.mj_step(scene.model, scene.data, nstep=self.n_substeps)
+        self._steps += 1
+        stacked = is_stacked(scene, self.task)
+        self._held = self._held + 1 if stacked else 0
+        info = self._info(stacked)
+        terminated = bool(info["success"] and self.config.terminate_on_success)
+        truncated = self._steps >= self.config.max_steps and not terminated
+        return self._observation(), info["reward"], terminated, truncated, info
+
+    def render(self) -> np.ndarray:
+        """The three cameras side by side (for videos)."""
+        images = self.scene.render(CAMERA_NAMES)
+        return np.concatenate([images[c] for c in CAMERA_NAMES], axis=1)
+
+    def close(self) -> None:
+        if self.scene is not None:
+            self.scene.close()
+            self.scene = None
+
+    # --- observations ------------------------------------------------------------------
+    def proprio(self) -> np.ndarray:
+        scene = self.scene
+        yaw = scene.tcp_yaw()
+        return np.array([
+            *scene.tcp_pos(), np.cos(yaw), np.sin(yaw), scene.opening() / MAX_OPENING,
+            scene.opening_velocity(), float(scene.grasped_object() is not None),
+        ], dtype=np.float32)
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        obs = {"state": self.proprio(), "physics": self.scene.get_state()}
+        if self.config.render_images:
+            obs.update(self.scene.render(self.config.cameras))
+        return obs
+
+    def _info(self, stacked: bool) -> dict[str, Any]:
+        stages = stage_rewards(self.scene, self.task)
+        return {
+            "task": self.task.text,
+            "pair": self.task.name,
+            "object_set": self.config.object_set,
+            "objects": {n: s.object_id for n, s in self.scene.layout.objects},
+            "stacked": stacked,
+            "success": self._held >= self.config.success_hold_steps,
+            "reward": shaped_reward(stages),
+            "stages": stages,
+            "step": self._steps,
+        }
+
+
+def _uniform_quaternion(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    return q / np.linalg.norm(q)

@@ -1,0 +1,172 @@
+"""A privileged scripted stacking expert: a function of the current physics state only."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from de_distill.sim.arena import MAX_OPENING
+from de_distill.sim.env import (
+    MAX_LINEAR_SPEED,
+    MAX_YAW_RATE,
+    WORKSPACE_HIGH,
+    WORKSPACE_LOW,
+    RGBStackingEnv,
+)
+from de_distill.sim.scene import Scene
+from de_distill.sim.task import StackTask, is_stacked
+from de_distill.teachers.base import Teacher, register_teacher
+
+OPEN, CLOSE = -1.0, 1.0
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    """Gains, gates and clearances of the scripted expert."""
+
+    gain: float = 8.0
+    """Proportional gain from position error (m) to velocity (m/s)."""
+    yaw_gain: float = 5.0
+    """Proportional gain from yaw error (rad) to yaw rate (rad/s)."""
+    yaw_gate: float = 0.15
+    """Max yaw error (rad) before descending onto the object."""
+    xy_gate: float = 0.006
+    """Max horizontal error (m) before descending onto the object or the target."""
+    z_gate: float = 0.006
+    """Max height error (m) at the grasp pose before closing."""
+    approach_height: float = 0.05
+    """Pre-grasp height above the grasp pose (m)."""
+    max_grasp_width: float = 0.075
+    """Widest object section the gripper tries to grasp (m)."""
+    axis_tolerance: float = 0.004
+    """Grasp axes within this width of the narrowest count as equally good (m)."""
+    carry_clearance: float = 0.03
+    """Height of the carried object's underside above the bottom object while moving (m)."""
+    place_clearance: float = 0.003
+    """Gap left under the carried object when lowering it onto the bottom object (m)."""
+    retreat_height: float = 0.12
+    """Height of the TCP above the stacked object after release (m)."""
+    angles: np.ndarray = field(
+        default_factory=lambda: np.linspace(-np.pi / 2, np.pi / 2, 180, endpoint=False))
+    """Candidate closing directions (rad), one period of the two-finger symmetry."""
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    yaw: float
+    """Wrist yaw whose closing direction crosses the object's narrowest section."""
+    width: float
+    """Object width along the closing direction (m)."""
+    centre: np.ndarray
+    """Horizontal centre of the object's extent in the grasp frame (m)."""
+
+
+def plan_grasp(vertices: np.ndarray, current_yaw: float, cfg: ExpertConfig) -> GraspPlan:
+    """Choose the grasp axis: among the near-narrowest ones, the one nearest the current yaw.
+
+    Picking the nearest of equally good axes (a cube has two, 90 degrees apart) keeps labels
+    consistent for identical-looking states, which behaviour cloning needs.
+    """
+    xy = vertices[:, :2]
+    dirs = np.stack([np.cos(cfg.angles), np.sin(cfg.angles)], axis=1)
+    proj = xy @ dirs.T
+    widths = proj.max(0) - proj.min(0)
+    local_min = (widths <= np.roll(widths, 1)) & (widths <= np.roll(widths, -1))
+    best = widths[local_min].min()
+    good = local_min & (widths <= best + cfg.axis_tolerance)
+    candidates = np.flatnonzero(good)
+    k = candidates[np.argmin(np.abs(cfg.angles[candidates] - current_yaw))]
+    u = dirs[k]
+    v = np.array([-u[1], u[0]])
+    along = xy @ u
+    across = xy @ v
+    centre = u * (along.max() + along.min()) / 2 + v * (across.max() + across.min()) / 2
+    return GraspPlan(float(cfg.angles[k]), float(widths[k]), centre)
+
+
+def _velocity(target: np.ndarray, tcp: np.ndarray, cfg: ExpertConfig) -> np.ndarray:
+    target = np.clip(target, WORKSPACE_LOW, WORKSPACE_HIGH)
+    return np.clip(cfg.gain * (target - tcp), -MAX_LINEAR_SPEED, MAX_LINEAR_SPEED) / \
+        MAX_LINEAR_SPEED
+
+
+def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfig()) -> np.ndarray:
+    """The expert's action for the scene's current state (no memory between calls)."""
+    tcp, yaw, opening = scene.tcp_pos(), scene.tcp_yaw(), scene.opening()
+    held = scene.grasped_object()
+    top_v = scene.object_vertices(task.top)
+    top_high = float(top_v[:, 2].max())
+    wz = 0.0
+
+    if is_stacked(scene, task, ignore_robot=True):
+        # Release, then retreat upwards (stack-and-leave).
+        grip = OPEN
+        target = tcp if held == task.top or opening < 0.8 * MAX_OPENING else \
+            np.array([tcp[0], tcp[1], top_high + cfg.retreat_height])
+    elif held == task.top:
+        grip = CLOSE
+        bottom_v = scene.object_vertices(task.bottom)
+        clearance = float(top_v[:, 2].min() - bottom_v[:, 2].max())
+        offset = scene.object_pos(task.bottom)[:2] - scene.object_pos(task.top)[:2]
+        if np.linalg.norm(offset) > cfg.xy_gate:
+            lift = max(0.0, cfg.carry_clearance - clearance)
+            xy = tcp[:2] + offset if clearance > 0.0 else tcp[:2]
+            target = np.array([xy[0], xy[1], tcp[2] + lift])
+        else:
+            descend = max(clearance - cfg.place_clearance, 0.004)
+            xy = tcp[:2] + offset
+            target = np.array([xy[0], xy[1], tcp[2] - descend])
+    else:
+        plan = plan_grasp(top_v, yaw, cfg)
+        low = float(top_v[:, 2].min())
+        grasp_z = max(min(top_high - 0.025, low + 0.025), low + 0.012, WORKSPACE_LOW[2] + 0.001)
+        hover_z = max(grasp_z + cfg.approach_height, top_high + 0.03)
+        yaw_err = plan.yaw - yaw
+        xy_err = float(np.linalg.norm(plan.centre - tcp[:2]))
+        closing = opening < min(plan.width + 0.012, MAX_OPENING - 0.004)
+        # Hysteresis from the state itself: a gripper already closing keeps closing nearby.
+        scale = 2.5 if closing else 1.0
+        at_grasp = (xy_err < cfg.xy_gate * scale and abs(yaw_err) < cfg.yaw_gate * scale
+                    and abs(tcp[2] - grasp_z) < cfg.z_gate * scale)
+        missed = opening < 0.005 or held is not None
+        wz = float(np.clip(cfg.yaw_gain * yaw_err, -MAX_YAW_RATE, MAX_YAW_RATE)) / MAX_YAW_RATE
+        if at_grasp and not missed:
+            grip = CLOSE
+            target = np.array([plan.centre[0], plan.centre[1], grasp_z])
+        else:
+            grip = OPEN
+            aligned = xy_err < cfg.xy_gate and abs(yaw_err) < cfg.yaw_gate
+            if closing:
+                target = tcp  # wait for the fingers to open
+            elif aligned:
+                target = np.array([plan.centre[0], plan.centre[1], grasp_z])
+            elif tcp[2] < hover_z - 0.01 and xy_err > 0.02:
+                target = np.array([tcp[0], tcp[1], hover_z])
+            else:
+                target = np.array([plan.centre[0], plan.centre[1], hover_z])
+    return np.array([*_velocity(target, tcp, cfg), wz, grip], dtype=np.float32)
+
+
+@register_teacher("scripted")
+class ScriptedExpert(Teacher):
+    """Privileged scripted expert for any colour pair (reads the simulator state)."""
+
+    name = "scripted"
+    trained_task = None
+
+    def __init__(self, config: ExpertConfig | None = None) -> None:
+        self.config = config or ExpertConfig()
+        self._env: RGBStackingEnv | None = None
+        self._task = StackTask()
+
+    def bind(self, env: RGBStackingEnv) -> None:
+        self._env = env.unwrapped
+
+    def reset(self, task: StackTask) -> None:
+        self._task = task
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        if self._env is None or self._env.scene is None:
+            raise RuntimeError("the scripted expert needs bind(env) and env.reset() before act()")
+        return expert_action(self._env.scene, self._task, self.config)
