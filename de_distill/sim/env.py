@@ -168,6 +168,7 @@ class RGBStackingEnv(gym.Env):
             mujoco.mj_step(m, d, nstep=chunk)
             if max(scene.object_speed(n) for n in scene.object_names) < 1e-2:
                 break
+        mujoco.mj_forward(m, d)
 
     # --- gym API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -206,6 +207,9 @@ class RGBStackingEnv(gym.Env):
         scene.set_mocap_pose(target, yaw)
         scene.data.ctrl[:] = FINGER_TRAVEL if action[4] > 0.0 else 0.0
         mujoco.mj_step(scene.model, scene.data, nstep=self.n_substeps)
+        # mj_step leaves positions and contacts one substep stale: bring them up to date so
+        # that images, contacts and the recorded state all describe the same instant.
+        mujoco.mj_forward(scene.model, scene.data)
         self._steps += 1
         stacked = is_stacked(scene, self.task)
         self._held = self._held + 1 if stacked else 0

@@ -100,6 +100,10 @@ class Scene:
     def object_pos(self, name: str) -> np.ndarray:
         return self.data.xpos[self.object_body[name]].copy()
 
+    def object_com(self, name: str) -> np.ndarray:
+        """The prop's centre of mass in world coordinates."""
+        return self.data.geom_xpos[self.object_geom[name]].copy()
+
     def object_vertices(self, name: str) -> np.ndarray:
         """The prop's convex-hull vertices in world coordinates, shape (N, 3)."""
         g = self.object_geom[name]

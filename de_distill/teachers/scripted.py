@@ -33,6 +33,8 @@ class ExpertConfig:
     """Max yaw error (rad) before descending onto the object."""
     xy_gate: float = 0.006
     """Max horizontal error (m) before descending onto the object or the target."""
+    place_gate: float = 0.003
+    """Max horizontal error (m) of the carried object over the bottom one before lowering."""
     z_gate: float = 0.006
     """Max height error (m) at the grasp pose before closing."""
     approach_height: float = 0.05
@@ -62,8 +64,13 @@ class GraspPlan:
     """Horizontal centre of the object's extent in the grasp frame (m)."""
 
 
-def plan_grasp(vertices: np.ndarray, current_yaw: float, cfg: ExpertConfig) -> GraspPlan:
+def plan_grasp(
+    vertices: np.ndarray, com: np.ndarray, current_yaw: float, cfg: ExpertConfig
+) -> GraspPlan:
     """Choose the grasp axis: among the near-narrowest ones, the one nearest the current yaw.
+
+    The grasp centre is mid-way between the object's faces along the closing direction and
+    level with its centre of mass ``com`` across it, so a long object hangs level.
 
     Picking the nearest of equally good axes (a cube has two, 90 degrees apart) keeps labels
     consistent for identical-looking states, which behaviour cloning needs.
@@ -76,13 +83,18 @@ def plan_grasp(vertices: np.ndarray, current_yaw: float, cfg: ExpertConfig) -> G
     best = widths[local_min].min()
     good = local_min & (widths <= best + cfg.axis_tolerance)
     candidates = np.flatnonzero(good)
-    k = candidates[np.argmin(np.abs(cfg.angles[candidates] - current_yaw))]
+    # A closing direction and its opposite are the same grasp: both yaws within the limits count.
+    yaws = cfg.angles[candidates]
+    yaws = np.where(np.abs(yaws + np.pi - current_yaw) < np.abs(yaws - current_yaw),
+                    yaws + np.pi, yaws)
+    yaws = np.where(yaws > np.pi / 2 + 1e-9, yaws - np.pi, yaws)
+    best_k = int(np.argmin(np.abs(yaws - current_yaw)))
+    k, yaw = candidates[best_k], float(yaws[best_k])
     u = dirs[k]
     v = np.array([-u[1], u[0]])
     along = xy @ u
-    across = xy @ v
-    centre = u * (along.max() + along.min()) / 2 + v * (across.max() + across.min()) / 2
-    return GraspPlan(float(cfg.angles[k]), float(widths[k]), centre)
+    centre = u * (along.max() + along.min()) / 2 + v * float(com[:2] @ v)
+    return GraspPlan(yaw, float(widths[k]), centre)
 
 
 def _velocity(target: np.ndarray, tcp: np.ndarray, cfg: ExpertConfig) -> np.ndarray:
@@ -108,22 +120,26 @@ def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfi
         grip = CLOSE
         bottom_v = scene.object_vertices(task.bottom)
         clearance = float(top_v[:, 2].min() - bottom_v[:, 2].max())
-        offset = scene.object_pos(task.bottom)[:2] - scene.object_pos(task.top)[:2]
-        if np.linalg.norm(offset) > cfg.xy_gate:
+        # Centre of mass of TOP over the centre of BOTTOM's upper face: the stablest stack.
+        upper = bottom_v[bottom_v[:, 2] > bottom_v[:, 2].max() - 0.015]
+        offset = upper[:, :2].mean(0) - scene.object_com(task.top)[:2]
+        # Where the TCP must go, kept inside the workspace (the best reachable placement).
+        xy = np.clip(tcp[:2] + offset, WORKSPACE_LOW[:2], WORKSPACE_HIGH[:2])
+        if np.linalg.norm(xy - tcp[:2]) > cfg.place_gate:
             lift = max(0.0, cfg.carry_clearance - clearance)
-            xy = tcp[:2] + offset if clearance > 0.0 else tcp[:2]
+            xy = xy if clearance > 0.0 else tcp[:2]
             target = np.array([xy[0], xy[1], tcp[2] + lift])
         else:
             descend = max(clearance - cfg.place_clearance, 0.004)
-            xy = tcp[:2] + offset
             target = np.array([xy[0], xy[1], tcp[2] - descend])
     else:
-        plan = plan_grasp(top_v, yaw, cfg)
+        plan = plan_grasp(top_v, scene.object_com(task.top), yaw, cfg)
+        centre = np.clip(plan.centre, WORKSPACE_LOW[:2], WORKSPACE_HIGH[:2])
         low = float(top_v[:, 2].min())
         grasp_z = max(min(top_high - 0.025, low + 0.025), low + 0.012, WORKSPACE_LOW[2] + 0.001)
         hover_z = max(grasp_z + cfg.approach_height, top_high + 0.03)
         yaw_err = plan.yaw - yaw
-        xy_err = float(np.linalg.norm(plan.centre - tcp[:2]))
+        xy_err = float(np.linalg.norm(centre - tcp[:2]))
         closing = opening < min(plan.width + 0.012, MAX_OPENING - 0.004)
         # Hysteresis from the state itself: a gripper already closing keeps closing nearby.
         scale = 2.5 if closing else 1.0
@@ -133,18 +149,18 @@ def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfi
         wz = float(np.clip(cfg.yaw_gain * yaw_err, -MAX_YAW_RATE, MAX_YAW_RATE)) / MAX_YAW_RATE
         if at_grasp and not missed:
             grip = CLOSE
-            target = np.array([plan.centre[0], plan.centre[1], grasp_z])
+            target = np.array([centre[0], centre[1], grasp_z])
         else:
             grip = OPEN
             aligned = xy_err < cfg.xy_gate and abs(yaw_err) < cfg.yaw_gate
             if closing:
                 target = tcp  # wait for the fingers to open
             elif aligned:
-                target = np.array([plan.centre[0], plan.centre[1], grasp_z])
+                target = np.array([centre[0], centre[1], grasp_z])
             elif tcp[2] < hover_z - 0.01 and xy_err > 0.02:
                 target = np.array([tcp[0], tcp[1], hover_z])
             else:
-                target = np.array([plan.centre[0], plan.centre[1], hover_z])
+                target = np.array([centre[0], centre[1], hover_z])
     return np.array([*_velocity(target, tcp, cfg), wz, grip], dtype=np.float32)
 
 

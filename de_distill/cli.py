@@ -1,0 +1,123 @@
+"""The ``de-distill`` command: parses flags and calls the library."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from de_distill.sim.objects import OBJECT_SETS, MissingMeshesError, check_object_set
+from de_distill.sim.task import ALL_PAIRS, StackTask
+
+
+def _sets(value: str) -> tuple[str, ...]:
+    names = tuple(s.strip() for s in value.split(",") if s.strip())
+    if not names:
+        raise argparse.ArgumentTypeError(f"empty set list; choose from {', '.join(OBJECT_SETS)}")
+    try:
+        return tuple(check_object_set(s) for s in names)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _pairs(value: str) -> tuple[str, ...]:
+    if value.strip() == "all":
+        return tuple(p.name for p in ALL_PAIRS)
+    names = [p for p in value.split(",") if p.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError("empty pair list; write e.g. red-on-blue,green-on-red")
+    try:
+        return tuple(StackTask.parse(p).name for p in names)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _positive(value: str) -> int:
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not an integer") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{value!r} must be at least 1")
+    return n
+
+
+def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes: int) -> None:
+    p.add_argument("--sets", type=_sets, default=_sets(sets),
+                   help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
+    p.add_argument("--pairs", type=_pairs, default=_pairs(pairs),
+                   help="comma-separated TOP-on-BOTTOM pairs, or 'all' for the six")
+    p.add_argument("--episodes", type=_positive, default=episodes, help="episodes per cell")
+    p.add_argument("--workers", type=_positive, default=1, help="parallel processes")
+    p.add_argument("--seed", type=int, default=0, help="first episode seed")
+    p.add_argument("--out", type=Path, default=None, help="directory for results and videos")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="de-distill", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser("demo", help="run the embedded default and print its success table")
+    _add_sweep_flags(demo, "cubes,set1,set2,set3,set4,set5", "red-on-blue", 10)
+    demo.set_defaults(out=Path("outputs/demo"))
+    ev = sub.add_parser("eval", help="success of a policy over object sets and colour pairs")
+    ev.add_argument("--policy", default="scripted", help="teacher spec, e.g. 'scripted'")
+    _add_sweep_flags(ev, "cubes", "all", 10)
+    return parser
+
+
+def _evaluate(args: argparse.Namespace, policy: str) -> int:
+    from de_distill.eval.report import markdown_table
+    from de_distill.eval.sweep import SweepConfig, run_sweep
+
+    cfg = SweepConfig(policy=policy, sets=args.sets, pairs=args.pairs, episodes=args.episodes,
+                      seed=args.seed, workers=args.workers)
+    start = time.time()
+    results = run_sweep(cfg)
+    table = markdown_table(results)
+    print(f"\n{policy}: success per set and pair ({args.episodes} episodes per cell, "
+          f"{time.time() - start:.0f} s)\n{table}")
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        tmp = args.out / "results.json.partial"
+        tmp.write_text(json.dumps([c.to_dict() for c in results], indent=2))
+        tmp.replace(args.out / "results.json")
+        (args.out / "table.md").write_text(table + "\n")
+    return 0
+
+
+def _demo_video(out: Path) -> Path:
+    from de_distill.eval.rollout import run_episode
+    from de_distill.eval.video import write_mp4
+    from de_distill.sim.env import RGBStackingEnv
+    from de_distill.teachers import make_teacher
+
+    env = RGBStackingEnv(object_set="set1", image_size=128)
+    expert = make_teacher("scripted")
+    expert.bind(env)
+    frames: list = []
+    run_episode(env, expert, seed=0, task=StackTask("red", "blue"), frames=frames)
+    env.close()
+    return write_mp4(out / "scripted_set1_red-on-blue.mp4", frames)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "demo":
+            code = _evaluate(args, "scripted")
+            print(f"video: {_demo_video(args.out)}")
+            return code
+        return _evaluate(args, args.policy)
+    except (MissingMeshesError, ValueError) as exc:
+        print(f"de-distill {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"de-distill {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

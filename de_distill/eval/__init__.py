@@ -1,0 +1,1 @@
+"""Evaluation: colour-pair sweeps, reports and videos."""

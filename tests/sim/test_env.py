@@ -1,0 +1,252 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from de_distill.sim import ENV_ID, RGBStackingEnv
+from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.sim.objects import RGBA, TEST_TRIPLETS
+from tests.sim.helpers import park_hand, place, settle, stacked_cubes
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = RGBStackingEnv(object_set="cubes")
+    yield e
+    e.close()
+
+
+def test_gymnasium_contract():
+    env = gym.make(ENV_ID, object_set="set1").unwrapped
+    check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=3)
+    assert env.observation_space.contains(obs)
+    assert set(obs) == {"state", "physics", *CAMERA_NAMES}
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert env.observation_space.contains(obs)
+    assert 0.0 <= reward <= 1.0 and not terminated and not truncated
+    assert {"success", "stacked", "stages", "task", "objects"} <= set(info)
+
+
+def test_episode_truncates_at_400_steps():
+    env = RGBStackingEnv(object_set="cubes", render_images=False)
+    env.reset(seed=0)
+    for step in range(1, 401):
+        *_, terminated, truncated, _ = env.step(np.zeros(5))
+        assert not terminated
+        assert truncated == (step == 400)
+
+
+def test_same_seed_same_states_and_images():
+    runs = []
+    for _ in range(2):
+        env = RGBStackingEnv(object_set="set3")
+        obs, _ = env.reset(seed=11)
+        actions = np.random.default_rng(5).uniform(-1, 1, (30, 5))
+        for a in actions:
+            obs, *_ = env.step(a)
+        runs.append(obs)
+        env.close()
+    for key in runs[0]:
+        np.testing.assert_array_equal(runs[0][key], runs[1][key])
+    other = RGBStackingEnv(object_set="set3")
+    obs_other, _ = other.reset(seed=12)
+    assert not np.array_equal(obs_other["physics"], RGBStackingEnv(object_set="set3").reset(
+        seed=11)[0]["physics"])
+
+
+@pytest.mark.parametrize("name", list(TEST_TRIPLETS))
+def test_test_sets_load_their_objects(name):
+    env = RGBStackingEnv(object_set=name, render_images=False)
+    _, info = env.reset(seed=0)
+    assert tuple(info["objects"][c] for c in ("red", "green", "blue")) == TEST_TRIPLETS[name]
+    # Objects rest inside the basket, above its floor.
+    for colour in ("red", "green", "blue"):
+        v = env.scene.object_vertices(colour)
+        assert v[:, 2].min() > 0.045
+        assert np.all(np.abs(env.scene.object_pos(colour)[:2] - [0.6, 0.0]) < 0.25)
+
+
+@pytest.mark.parametrize("name", ["train", "heldout"])
+def test_random_sets_draw_per_episode(name):
+    env = RGBStackingEnv(object_set=name, render_images=False)
+    draws = {tuple(env.reset(seed=s)[1]["objects"].values()) for s in range(4)}
+    assert len(draws) > 1
+    assert tuple(env.reset(seed=2)[1]["objects"].values()) == \
+        tuple(RGBStackingEnv(object_set=name, render_images=False).reset(seed=2)[1][
+            "objects"].values())
+
+
+def test_cameras_are_non_empty_and_distinct(env):
+    obs, _ = env.reset(seed=0)
+    images = [obs[c] for c in CAMERA_NAMES]
+    for img in images:
+        assert img.shape == (64, 64, 3) and img.dtype == np.uint8
+        assert img.std() > 10
+    for i in range(3):
+        for j in range(i + 1, 3):
+            assert np.abs(images[i].astype(int) - images[j]).mean() > 5
+
+
+def test_image_size_128():
+    obs, _ = RGBStackingEnv(object_set="cubes", image_size=128).reset(seed=0)
+    assert obs["front_left"].shape == (128, 128, 3)
+
+
+def test_segmentation_matches_object_colours(env):
+    obs, _ = env.reset(seed=4)
+    seg = env.scene.segmentation()
+    for cam in CAMERA_NAMES:
+        rgb = obs[cam].astype(float)
+        for k, colour in enumerate(env.scene.object_names, start=1):
+            mask = seg[cam] == k
+            if mask.sum() < 5:
+                continue
+            mean = rgb[mask].mean(0)
+            assert np.argmax(mean) == int(np.argmax(RGBA[colour][:3])), (cam, colour)
+    visible = {k for cam in CAMERA_NAMES for k in np.unique(seg[cam])}
+    assert visible >= {1, 2, 3}
+
+
+def test_success_criterion_on_hand_placed_states(env):
+    env.reset(seed=0, options={"task": "stack red on blue"})
+    stacked_cubes(env, "red", "blue")
+    from de_distill.sim.task import StackTask, is_stacked
+
+    assert is_stacked(env.scene, StackTask("red", "blue"))
+    assert not is_stacked(env.scene, StackTask("blue", "red"))
+    assert not is_stacked(env.scene, StackTask("green", "blue"))
+    # Side by side: not stacked.
+    place(env, "red", (0.6, 0.06, 0.0748))
+    settle(env)
+    assert not is_stacked(env.scene, StackTask("red", "blue"))
+    # Held in the air above blue (not touching): not stacked.
+    place(env, "red", (0.6, 0.0, 0.2))
+    env.scene.data.qvel[:] = 0
+    import mujoco
+
+    mujoco.mj_forward(env.scene.model, env.scene.data)
+    assert not is_stacked(env.scene, StackTask("red", "blue"))
+
+
+def test_stack_touching_the_gripper_is_not_success(env):
+    env.reset(seed=0)
+    stacked_cubes(env)
+    from de_distill.sim.task import StackTask, is_stacked
+
+    # Gripper closes on the top cube: the top touches the robot.
+    park_hand(env, (0.6, 0.0, 0.1252))
+    env.scene.data.ctrl[:] = 0.041
+    settle(env, 0.3)
+    assert env.scene.grasped_object() == "red"
+    assert not is_stacked(env.scene, StackTask("red", "blue"))
+    assert is_stacked(env.scene, StackTask("red", "blue"), ignore_robot=True)
+
+
+def test_success_needs_ten_steps_of_holding(env):
+    env.reset(seed=0)
+    stacked_cubes(env)
+    infos = [env.step(np.array([0, 0, 0, 0, -1.0]))[4] for _ in range(10)]
+    assert all(i["stacked"] for i in infos)
+    assert [i["success"] for i in infos] == [False] * 9 + [True]
+    assert infos[-1]["reward"] >= 0.8
+
+
+def test_shaped_reward_stages(env):
+    _, info = env.reset(seed=1)
+    assert info["reward"] < 0.2 and info["stages"]["stack"] == 0.0
+    stacked_cubes(env)
+    info = env.step(np.array([0, 0, 1.0, 0, -1.0]))[4]
+    assert info["stages"]["stack"] == 1.0
+    assert info["reward"] > 0.8
+
+
+@pytest.mark.parametrize("condition,n_objects", [
+    ("background", 3), ("recolor", 3), ("four-objects", 4), ("single-object", 2)])
+def test_conditions(condition, n_objects):
+    env = RGBStackingEnv(object_set="cubes", condition=condition)
+    obs, info = env.reset(seed=0, options={"task": "green-on-red"})
+    assert env.observation_space.contains(obs)
+    assert len(env.scene.object_names) == n_objects
+    if condition == "recolor":
+        rgba = env.scene.model.geom_rgba[env.scene.object_geom["blue"]]
+        np.testing.assert_allclose(rgba, RGBA["yellow"], atol=1e-6)
+    if condition == "single-object":
+        assert set(env.scene.object_names) == {"green", "red"}
+    plain = RGBStackingEnv(object_set="cubes").reset(seed=0, options={"task": "green-on-red"})[0]
+    if condition == "background":
+        assert np.abs(obs["front_left"].astype(int) - plain["front_left"]).mean() > 5
+
+
+def test_pair_is_a_reset_option(env):
+    _, info = env.reset(seed=0, options={"task": "blue-on-green"})
+    assert info["pair"] == "blue-on-green" and info["task"] == "stack blue on green"
+    stacked_cubes(env, "blue", "green")
+    assert env.step(np.array([0, 0, 1.0, 0, -1.0]))[4]["stacked"]
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"object_set": "set9"}, "choose from cubes"),
+    ({"condition": "fog"}, "choose from none"),
+    ({"cameras": ("top",)}, "unknown cameras"),
+])
+def test_bad_construction(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        RGBStackingEnv(**kwargs)
+
+
+@pytest.mark.parametrize("task,message", [
+    ("stack purple on blue", "choose from red, green, blue"),
+    ("stack red on red", "itself"),
+    ("put the red thing somewhere", "malformed task"),
+])
+def test_bad_tasks(env, task, message):
+    with pytest.raises(ValueError, match=message):
+        env.reset(seed=0, options={"task": task})
+
+
+def test_bad_actions(env):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(5,\)"):
+        env.step(np.zeros(4))
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(np.array([0, np.nan, 0, 0, 0]))
+
+
+def test_workspace_and_gripper_leash(env):
+    env.reset(seed=0)
+    for _ in range(120):
+        env.step(np.array([1.0, 1.0, -1.0, 1.0, 1.0]))
+    tcp = env.scene.tcp_pos()
+    from de_distill.sim.env import WORKSPACE_HIGH, WORKSPACE_LOW
+
+    assert np.all(tcp >= WORKSPACE_LOW - 0.01) and np.all(tcp <= WORKSPACE_HIGH + 0.01)
+    assert abs(env.scene.tcp_yaw()) <= np.pi / 2 + 0.05
+    target, _ = env.scene.mocap_pose()
+    assert np.all(np.abs(target - tcp) <= 0.02 + 1e-6)
+
+
+def test_missing_meshes_error_names_the_install_command(monkeypatch):
+    from de_distill.sim import objects
+
+    objects.mesh_root.cache_clear()
+    monkeypatch.setattr(objects, "_MESH_MODULE", "no_such_package.rgb_objects")
+    try:
+        with pytest.raises(objects.MissingMeshesError, match="pip install --no-deps"):
+            objects.mesh_root()
+    finally:
+        monkeypatch.undo()
+        objects.mesh_root.cache_clear()
+
+
+def test_physics_state_round_trip(env):
+    obs, _ = env.reset(seed=7)
+    for _ in range(20):
+        obs, *_ = env.step(np.array([0.3, -0.2, -0.5, 0.1, 1.0]))
+    state, images = obs["physics"].copy(), env.scene.render()
+    env.reset(seed=8)
+    env.scene.set_state(state)
+    for cam, img in env.scene.render().items():
+        np.testing.assert_array_equal(img, images[cam])
+    with pytest.raises(ValueError, match="physics state has shape"):
+        env.scene.set_state(state[:-1])
