@@ -191,7 +191,9 @@ class RGBStackingEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (5,):
-            raise ValueError(f"action must have shape (5,) [vx, vy, vz, wz, grip], got {action.shape}")
+            raise ValueError(
+                f"action must have shape (5,) [vx, vy, vz, wz, grip], got {action.shape}"
+            )
         if not np.all(np.isfinite(action)):
             raise ValueError(f"action contains NaN or inf: {action.tolist()}")
         action = np.clip(action, -1.0, 1.0)

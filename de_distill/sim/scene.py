@@ -44,7 +44,9 @@ class Scene:
             == "hand"
         )
         self.basket_geoms = frozenset(g for g in range(m.ngeom) if m.geom_bodyid[g] == 0)
-        self.object_geom = {n: idx(mujoco.mjtObj.mjOBJ_GEOM, f"{n}_geom") for n in self.object_names}
+        self.object_geom = {
+            n: idx(mujoco.mjtObj.mjOBJ_GEOM, f"{n}_geom") for n in self.object_names
+        }
         self.object_body = {n: idx(mujoco.mjtObj.mjOBJ_BODY, n) for n in self.object_names}
         self.object_qpos = {
             n: m.jnt_qposadr[idx(mujoco.mjtObj.mjOBJ_JOINT, f"{n}_free")] for n in self.object_names

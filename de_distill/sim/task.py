@@ -38,7 +38,8 @@ class StackTask:
 
     @classmethod
     def parse(cls, spec: str | tuple[str, str] | StackTask) -> StackTask:
-        """Accept ``StackTask``, ``("red", "blue")``, ``"red-on-blue"`` or ``"stack red on blue"``."""
+        """Accept a ``StackTask``, ``("red", "blue")``, ``"red-on-blue"``, ``"stack red on blue"``.
+        """
         if isinstance(spec, StackTask):
             return spec
         if isinstance(spec, tuple | list) and len(spec) == 2:

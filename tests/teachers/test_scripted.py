@@ -1,0 +1,93 @@
+import numpy as np
+import pytest
+
+from de_distill.eval.rollout import run_episode
+from de_distill.sim import RGBStackingEnv, StackTask
+from de_distill.teachers import ExpertConfig, ScriptedExpert, expert_action, make_teacher
+from de_distill.teachers.scripted import plan_grasp
+from tests.sim.helpers import park_hand, place, settle
+
+CUBE = np.array([[x, y, z] for x in (-0.025, 0.025) for y in (-0.025, 0.025)
+                 for z in (0.05, 0.1)])
+
+
+def _yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])
+
+
+def _rotated(vertices: np.ndarray, yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return vertices @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T
+
+
+@pytest.mark.parametrize("current,expected", [(0.3, 0.0), (-0.6, 0.0), (1.2, np.pi / 2),
+                                              (-1.2, -np.pi / 2)])
+def test_cube_grasp_axis_nearest_current_yaw(current, expected):
+    plan = plan_grasp(CUBE, CUBE.mean(0), current, ExpertConfig())
+    assert plan.yaw == pytest.approx(expected, abs=0.02)
+    assert plan.width == pytest.approx(0.05, abs=1e-3)
+    np.testing.assert_allclose(plan.centre, [0, 0], atol=1e-6)
+
+
+def test_rectangle_grasps_across_its_narrow_side():
+    box = CUBE * np.array([0.8, 2.0, 1.0])  # 40 mm x 100 mm
+    for yaw in (0.0, 0.7, -1.3):
+        plan = plan_grasp(_rotated(box, 0.4), box.mean(0), yaw, ExpertConfig())
+        assert plan.width == pytest.approx(0.04, abs=1e-3)
+        assert plan.yaw == pytest.approx(0.4, abs=0.02)
+
+
+def test_labels_are_consistent_for_identical_looking_states():
+    """A cube turned by 90 degrees looks the same: the expert must act the same."""
+    actions = []
+    for cube_yaw in (0.2, 0.2 + np.pi / 2):
+        env = RGBStackingEnv(object_set="cubes", render_images=False)
+        env.reset(seed=0)
+        place(env, "red", (0.6, 0.0, 0.0748), _yaw_quat(cube_yaw))
+        place(env, "blue", (0.6, 0.1, 0.0748))
+        place(env, "green", (0.6, -0.1, 0.0748))
+        park_hand(env, (0.62, 0.02, 0.2), yaw=0.1)
+        settle(env, 0.2)
+        actions.append(expert_action(env.scene, StackTask("red", "blue")))
+    np.testing.assert_allclose(actions[0], actions[1], atol=1e-4)
+    assert actions[0][3] > 0  # turns towards the cube face nearest its yaw (0.2 > 0.1)
+
+
+def test_expert_is_a_function_of_the_state():
+    env = RGBStackingEnv(object_set="set1", render_images=False)
+    expert = ScriptedExpert()
+    expert.bind(env)
+    obs, _ = env.reset(seed=2)
+    expert.reset(env.task)
+    states, actions = [], []
+    for _ in range(60):
+        states.append(obs["physics"].copy())
+        actions.append(expert.act(obs))
+        obs, *_ = env.step(actions[-1])
+    # Relabel the visited states in another environment instance, in reverse order.
+    other = RGBStackingEnv(object_set="set1", render_images=False)
+    other.reset(seed=2)
+    for state, action in reversed(list(zip(states, actions, strict=True))):
+        other.scene.set_state(state)
+        np.testing.assert_allclose(expert_action(other.scene, env.task), action, atol=1e-6)
+
+
+@pytest.mark.parametrize("object_set,pair", [("cubes", "red-on-blue"), ("cubes", "green-on-red"),
+                                             ("set1", "red-on-blue"), ("set3", "red-on-blue")])
+def test_expert_stacks(object_set, pair):
+    env = RGBStackingEnv(object_set=object_set, render_images=False)
+    expert = make_teacher("scripted")
+    expert.bind(env)
+    results = [run_episode(env, expert, seed=s, task=StackTask.parse(pair)) for s in range(4)]
+    assert sum(r.success for r in results) >= 3
+    assert all(r.steps < 400 for r in results if r.success)
+
+
+def test_expert_needs_an_environment():
+    with pytest.raises(RuntimeError, match="bind"):
+        ScriptedExpert().act({})
+
+
+def test_unknown_teacher_lists_choices():
+    with pytest.raises(ValueError, match="choose from scripted"):
+        make_teacher("nope")
