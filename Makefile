@@ -19,10 +19,10 @@ demo: $(VENV)/.installed
 
 test: $(VENV)/.installed
 	$(PY) -m pytest -q tests
-	$(VENV)/bin/ruff check de_distill tests bench
+	$(VENV)/bin/ruff check de_distill tests bench docs
 
 lint: $(VENV)/.installed
-	$(VENV)/bin/ruff check de_distill tests bench
+	$(VENV)/bin/ruff check de_distill tests bench docs
 
 install: $(VENV)/.installed
 

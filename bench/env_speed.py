@@ -42,8 +42,24 @@ def _render_rate(frames: int) -> float:
     return frames / (time.perf_counter() - start)
 
 
-def _worker(steps: int, queue: mp.Queue) -> None:
-    queue.put(_env_rate(steps, render=True))
+def _worker(kind: str, steps: int, queue: mp.Queue) -> None:
+    rate = {"env": lambda: _env_rate(steps, render=True),
+            "physics": lambda: _env_rate(steps, render=False),
+            "render": lambda: _render_rate(steps)}[kind]()
+    queue.put(rate)
+
+
+def _in_processes(kind: str, steps: int, n: int) -> list[float]:
+    """Run ``n`` measurements at once, each in a fresh process (same conditions for all)."""
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    procs = [ctx.Process(target=_worker, args=(kind, steps, queue)) for _ in range(n)]
+    for p in procs:
+        p.start()
+    rates = [queue.get() for _ in procs]
+    for p in procs:
+        p.join()
+    return rates
 
 
 def main() -> None:
@@ -51,17 +67,10 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=2000)
     args = parser.parse_args()
     os.environ.setdefault("LP_NUM_THREADS", "1")
-    one = _env_rate(args.steps, render=True)
-    physics = _env_rate(args.steps, render=False)
-    render = _render_rate(args.steps)
-    ctx = mp.get_context("spawn")
-    queue = ctx.Queue()
-    procs = [ctx.Process(target=_worker, args=(args.steps, queue)) for _ in range(2)]
-    for p in procs:
-        p.start()
-    two = [queue.get() for _ in procs]
-    for p in procs:
-        p.join()
+    (one,) = _in_processes("env", args.steps, 1)
+    (physics,) = _in_processes("physics", args.steps, 1)
+    (render,) = _in_processes("render", args.steps, 1)
+    two = _in_processes("env", args.steps, 2)
     result = {
         "env_steps_per_s_1proc": round(one, 1),
         "env_steps_per_s_2proc_each": [round(r, 1) for r in two],

@@ -1,0 +1,39 @@
+"""The dispatcher's filters: mask, edge and pointer images (uint8, 0 or 255)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+POINTER_SIZE = 5
+"""Side of the pointer blob (pixels)."""
+
+
+def mask_filter(mask: np.ndarray) -> np.ndarray:
+    """Binary object mask as uint8 0/255."""
+    return mask.astype(np.uint8) * 255
+
+
+def edge_filter(rgb: np.ndarray, method: str = "canny") -> np.ndarray:
+    """Edge map of the whole image, uint8 0/255 (``canny`` or thresholded ``sobel``)."""
+    gray = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+    if method == "canny":
+        return cv2.Canny(gray, 50, 150)
+    if method == "sobel":
+        gx = cv2.Sobel(gray, cv2.CV_16S, 1, 0, ksize=3)
+        gy = cv2.Sobel(gray, cv2.CV_16S, 0, 1, ksize=3)
+        magnitude = cv2.addWeighted(cv2.convertScaleAbs(gx), 0.5, cv2.convertScaleAbs(gy), 0.5, 0)
+        return (magnitude >= 40).astype(np.uint8) * 255
+    raise ValueError(f"unknown edge method {method!r}; choose from canny, sobel")
+
+
+def pointer_filter(mask: np.ndarray) -> np.ndarray:
+    """A 5x5 blob at the mask's centroid; all zero when the object is not visible."""
+    out = np.zeros(mask.shape, dtype=np.uint8)
+    ys, xs = np.nonzero(mask)
+    if len(ys) == 0:
+        return out
+    cy, cx = int(round(ys.mean())), int(round(xs.mean()))
+    r = POINTER_SIZE // 2
+    out[max(cy - r, 0): cy + r + 1, max(cx - r, 0): cx + r + 1] = 255
+    return out

@@ -1,0 +1,118 @@
+"""Segmentation backends: binary masks of named objects per camera, behind one interface."""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable, Mapping, Sequence
+
+import cv2
+import numpy as np
+
+from de_distill.sim.scene import Scene
+
+Masks = dict[str, np.ndarray]
+"""Per camera, a bool array (n_queries, H, W): one mask per queried object."""
+
+
+class Segmenter(abc.ABC):
+    """Finds the queried objects in camera images."""
+
+    name: str = "segmenter"
+
+    @abc.abstractmethod
+    def segment(
+        self,
+        images: Mapping[str, np.ndarray],
+        queries: Sequence[str],
+        physics: np.ndarray | None = None,
+    ) -> Masks:
+        """Masks of ``queries`` in each RGB image (uint8, (H, W, 3)); ``physics`` if known."""
+
+
+SEGMENTERS: dict[str, Callable[..., Segmenter]] = {}
+"""Segmentation backends by name."""
+
+
+def register_segmenter(name: str) -> Callable[[Callable[..., Segmenter]], Callable[..., Segmenter]]:
+    """Class decorator: make a backend available as ``--backend NAME``."""
+
+    def decorate(factory: Callable[..., Segmenter]) -> Callable[..., Segmenter]:
+        SEGMENTERS[name] = factory
+        return factory
+
+    return decorate
+
+
+def make_segmenter(name: str, **kwargs) -> Segmenter:
+    factory = SEGMENTERS.get(name)
+    if factory is None:
+        raise ValueError(f"unknown segmentation backend {name!r}; choose from "
+                         f"{', '.join(sorted(SEGMENTERS))}")
+    return factory(**kwargs)
+
+
+HUE_RANGES: dict[str, tuple[tuple[int, int], ...]] = {
+    "red": ((0, 8), (172, 180)),
+    "yellow": ((20, 35),),
+    "green": ((40, 85),),
+    "blue": ((100, 130),),
+    "magenta": ((140, 165),),
+}
+"""OpenCV hue intervals (0-180) of each object colour."""
+
+
+@register_segmenter("color")
+class ColorSegmenter(Segmenter):
+    """HSV thresholds: saturated pixels whose hue falls in the colour's interval.
+
+    Works on any recorded RGB (shading changes value, not hue; lossy video blurs edges only).
+    """
+
+    name = "color"
+
+    def __init__(self, min_saturation: int = 120, min_value: int = 40) -> None:
+        self.min_saturation = min_saturation
+        """Pixels less saturated than this (grey basket, dark gripper) are background."""
+        self.min_value = min_value
+        """Pixels darker than this are background."""
+
+    def segment(self, images, queries, physics=None) -> Masks:
+        for q in queries:
+            if q not in HUE_RANGES:
+                raise ValueError(f"colour backend knows {', '.join(HUE_RANGES)}, not {q!r}")
+        out = {}
+        for cam, rgb in images.items():
+            hsv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV)
+            hue = hsv[..., 0]
+            vivid = (hsv[..., 1] >= self.min_saturation) & (hsv[..., 2] >= self.min_value)
+            masks = np.zeros((len(queries), *rgb.shape[:2]), dtype=bool)
+            for k, q in enumerate(queries):
+                in_range = np.zeros(hue.shape, dtype=bool)
+                for lo, hi in HUE_RANGES[q]:
+                    in_range |= (hue >= lo) & (hue <= hi)
+                masks[k] = in_range & vivid
+            out[cam] = masks
+        return out
+
+
+@register_segmenter("sim")
+class SimSegmenter(Segmenter):
+    """Ground-truth masks rendered by MuJoCo from the recorded physics state."""
+
+    name = "sim"
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+
+    def segment(self, images, queries, physics=None) -> Masks:
+        if physics is None:
+            raise ValueError("the sim backend needs the physics state of each frame; "
+                             "use the color or owlvit backend for datasets without it")
+        unknown = [q for q in queries if q not in self.scene.object_names]
+        if unknown:
+            raise ValueError(f"objects {unknown} are not in this scene "
+                             f"({', '.join(self.scene.object_names)})")
+        self.scene.set_state(physics)
+        labels = self.scene.segmentation(tuple(images))
+        ids = np.array([self.scene.object_names.index(q) + 1 for q in queries])
+        return {cam: lab[None] == ids[:, None, None] for cam, lab in labels.items()}
