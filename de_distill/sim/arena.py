@@ -157,7 +157,7 @@ def build_scene(layout: SceneLayout) -> mjcf.RootElement:
     root.visual.quality.offsamples = 0
     root.visual.headlight.ambient = [0.35, 0.35, 0.35]
     root.visual.headlight.diffuse = [0.5, 0.5, 0.5]
-    getattr(root.visual, "global").offwidth = 256
+    getattr(root.visual, "global").offwidth = 128 * len(CAMERA_NAMES)
     getattr(root.visual, "global").offheight = 256
     root.worldbody.add("light", name="top_light", pos=[0.6, 0, 1.5], dir=[0, 0, -1],
                        directional="true", castshadow="false", diffuse=[0.5, 0.5, 0.5])

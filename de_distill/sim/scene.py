@@ -7,6 +7,7 @@ import numpy as np
 from dm_control import mjcf
 
 from de_distill.sim.arena import CAMERA_NAMES, MAX_OPENING, SceneLayout, build_scene
+from de_distill.sim.rendering import MultiCameraRenderer
 
 BACKGROUND_LABEL = 0
 """Label of pixels that belong to no prop in segmentation maps."""
@@ -64,6 +65,7 @@ class Scene:
         for k, n in enumerate(self.object_names):
             self._geom_label[self.object_geom[n] + 1] = k + 1
         self._renderer: mujoco.Renderer | None = None
+        self._rgb_renderers: dict[tuple[str, ...], MultiCameraRenderer] = {}
         mujoco.mj_forward(m, self.data)
 
     # --- gripper -----------------------------------------------------------------------
@@ -172,13 +174,13 @@ class Scene:
         return self._renderer
 
     def render(self, cameras: tuple[str, ...] = CAMERA_NAMES) -> dict[str, np.ndarray]:
-        """RGB images, uint8 (H, W, 3) per camera."""
-        r = self.renderer
-        out = {}
-        for cam in cameras:
-            r.update_scene(self.data, camera=cam)
-            out[cam] = r.render()
-        return out
+        """RGB images, uint8 (H, W, 3) per camera, rendered in one pass."""
+        cameras = tuple(cameras)
+        renderer = self._rgb_renderers.get(cameras)
+        if renderer is None:
+            renderer = MultiCameraRenderer(self.model, cameras, self.image_size)
+            self._rgb_renderers[cameras] = renderer
+        return renderer.render(self.data)
 
     def segmentation(self, cameras: tuple[str, ...] = CAMERA_NAMES) -> dict[str, np.ndarray]:
         """Label maps, uint8 (H, W) per camera: 0 background, k+1 for ``object_names[k]``."""
@@ -196,6 +198,9 @@ class Scene:
             r.disable_segmentation_rendering()
 
     def close(self) -> None:
+        for renderer in self._rgb_renderers.values():
+            renderer.close()
+        self._rgb_renderers.clear()
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
