@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -69,8 +69,6 @@ class EnvConfig:
     """End the episode once success is reached."""
     settle_time: float = 1.0
     """Max simulated time for objects to come to rest at reset (s)."""
-    extra: dict[str, Any] = field(default_factory=dict)
-    """Reserved for user wrappers; ignored by the environment."""
 
 
 class RGBStackingEnv(gym.Env):
