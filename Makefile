@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 PYTHON312 ?= $(shell (pyenv prefix 3.12.1 2>/dev/null || pyenv prefix 3.12 2>/dev/null) | head -n1)/bin/python3.12
 ifeq ($(wildcard $(PYTHON312)),)
-PYTHON312 := $(shell command -v python3.12)
+PYTHON312 := $(firstword $(wildcard $(HOME)/.pyenv/versions/3.12*/bin/python3.12) $(shell command -v python3.12))
 endif
 VENV := .venv
 PY := $(VENV)/bin/python
