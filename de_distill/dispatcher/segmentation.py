@@ -116,3 +116,61 @@ class SimSegmenter(Segmenter):
         labels = self.scene.segmentation(tuple(images))
         ids = np.array([self.scene.object_names.index(q) + 1 for q in queries])
         return {cam: lab[None] == ids[:, None, None] for cam, lab in labels.items()}
+
+
+@register_segmenter("owlvit")
+class OwlViTSegmenter(Segmenter):
+    """Open-vocabulary masks: OWL-ViT / OWLv2 boxes for text queries, filled as masks.
+
+    ``model`` is a local directory or a hub id holding both the model and its processor
+    (``save_pretrained`` of each); nothing is downloaded when it is a directory.
+    """
+
+    name = "owlvit"
+
+    def __init__(self, model: str, threshold: float = 0.1, prompt: str = "a {} object",
+                 device: str = "cpu") -> None:
+        from transformers import AutoModelForZeroShotObjectDetection, AutoProcessor
+
+        try:
+            self.processor = AutoProcessor.from_pretrained(model)
+            self.model = AutoModelForZeroShotObjectDetection.from_pretrained(model).to(device)
+        except OSError as exc:
+            raise ValueError(
+                f"cannot load OWL-ViT from {model!r} ({type(exc).__name__}); download it where "
+                "there is network (e.g. `hf download google/owlvit-base-patch32 --local-dir "
+                "DIR`) and pass the local DIR"
+            ) from None
+        self.model.eval()
+        self.threshold = threshold
+        """A box counts when its score is above this."""
+        self.prompt = prompt
+        """Text query template; ``{}`` is the object word."""
+        self.device = device
+
+    def segment(self, images, queries, physics=None) -> Masks:
+        import torch
+        from transformers.image_transforms import center_to_corners_format
+
+        cams = list(images)
+        texts = [[self.prompt.format(q) for q in queries]] * len(cams)
+        inputs = self.processor(text=texts, images=[images[c] for c in cams],
+                                return_tensors="pt", padding=True, truncation=True)
+        with torch.no_grad():
+            outputs = self.model(**inputs.to(self.device))
+        # Each query takes its own best box (a box's top label alone would let one query
+        # shadow another). Boxes are (cx, cy, w, h) relative to the (square) input image.
+        scores = torch.sigmoid(outputs.logits)  # (cameras, boxes, queries)
+        corners = center_to_corners_format(outputs.pred_boxes)  # (cameras, boxes, 4)
+        out = {}
+        for i, cam in enumerate(cams):
+            h, w = images[cam].shape[:2]
+            masks = np.zeros((len(queries), h, w), dtype=bool)
+            for k in range(len(queries)):
+                best = int(torch.argmax(scores[i, :, k]))
+                if float(scores[i, best, k]) <= self.threshold:
+                    continue
+                x0, y0, x1, y1 = (corners[i, best] * torch.tensor([w, h, w, h])).round().int()
+                masks[k, max(int(y0), 0): min(int(y1), h), max(int(x0), 0): min(int(x1), w)] = True
+            out[cam] = masks
+        return out

@@ -85,7 +85,7 @@ def test_sim_backend_re_renders_a_recorded_state_exactly():
 
 
 def test_unknown_backend_and_colour():
-    with pytest.raises(ValueError, match="choose from color, sim"):
+    with pytest.raises(ValueError, match="choose from color, owlvit, sim"):
         make_segmenter("sam")
     with pytest.raises(ValueError, match="not 'purple'"):
         ColorSegmenter().segment({"x": np.zeros((8, 8, 3), np.uint8)}, ["purple"])
