@@ -27,6 +27,20 @@ class EpisodeResult:
     """Sum of shaped rewards."""
 
 
+def act_checked(policy: Teacher, observation: dict[str, np.ndarray], step: int) -> np.ndarray:
+    """The policy's action, or a PolicyError naming the policy and the step."""
+    try:
+        action = np.asarray(policy.act(observation), dtype=np.float32)
+    except Exception as exc:  # a policy's own failure, reported with its name and step
+        raise PolicyError(f"policy {policy.name!r} raised at step {step}: {exc}") from exc
+    if action.shape != (5,) or not np.all(np.isfinite(action)):
+        raise PolicyError(
+            f"policy {policy.name!r} gave action {action.tolist()} at step {step}: "
+            "need 5 finite values [vx, vy, vz, wz, grip]"
+        )
+    return action
+
+
 def run_episode(
     env: RGBStackingEnv,
     policy: Teacher,
@@ -40,15 +54,7 @@ def run_episode(
     policy.reset(task)
     total = 0.0
     for step in range(env.config.max_steps):
-        try:
-            action = np.asarray(policy.act(obs), dtype=np.float32)
-        except Exception as exc:  # a policy's own failure, reported with its name and step
-            raise PolicyError(f"policy {policy.name!r} raised at step {step}: {exc}") from exc
-        if action.shape != (5,) or not np.all(np.isfinite(action)):
-            raise PolicyError(
-                f"policy {policy.name!r} gave action {action.tolist()} at step {step}: "
-                "need 5 finite values [vx, vy, vz, wz, grip]"
-            )
+        action = act_checked(policy, obs, step)
         obs, reward, terminated, truncated, info = env.step(action)
         total += reward
         if frames is not None:

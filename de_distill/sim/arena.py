@@ -39,7 +39,7 @@ class SceneLayout:
     """What a compiled scene contains besides the fixed basket and gripper."""
 
     objects: tuple[tuple[str, ObjectSpec], ...]
-    """(name, spec) of each prop; names are colours (``"red"``) or ``"extra"``."""
+    """(name, spec) of each prop; a prop's name is its colour (``"red"``, ``"magenta"``)."""
     background: bool = False
     """Re-textured floor and walls (robustness condition)."""
 
@@ -133,8 +133,8 @@ def _add_gripper(root: mjcf.RootElement) -> None:
 
 
 def prop_rgba(name: str) -> tuple[float, float, float, float]:
-    """Display colour of a prop: its colour name, magenta for the extra fourth object."""
-    return RGBA.get(name, RGBA["magenta"])
+    """Display colour of a prop, named by its colour."""
+    return RGBA[name]
 
 
 def _add_prop(root: mjcf.RootElement, name: str, spec: ObjectSpec) -> None:

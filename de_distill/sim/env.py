@@ -17,7 +17,14 @@ from de_distill.sim.arena import (
     SceneLayout,
     prop_rgba,
 )
-from de_distill.sim.objects import COLOURS, RGBA, check_object_set, draw_objects, object_spec
+from de_distill.sim.objects import (
+    COLOURS,
+    EXTRA_PROP,
+    RGBA,
+    check_object_set,
+    draw_objects,
+    object_spec,
+)
 from de_distill.sim.scene import Scene
 from de_distill.sim.task import StackTask, is_stacked, shaped_reward, stage_rewards
 
@@ -122,7 +129,7 @@ class RGBStackingEnv(gym.Env):
             names = (self.task.top, self.task.bottom)
         objects = tuple((n, specs[n]) for n in names)
         if self.config.condition == "four-objects":
-            objects += (("extra", object_spec("s0")),)
+            objects += ((EXTRA_PROP, object_spec("s0")),)
         return SceneLayout(objects=objects, background=self.config.condition == "background")
 
     def _ensure_scene(self, layout: SceneLayout) -> Scene:
@@ -175,7 +182,9 @@ class RGBStackingEnv(gym.Env):
         if "object_set" in options:
             self.config.object_set = check_object_set(options.pop("object_set"))
         if "task" in options:
-            self.task = StackTask.parse(options.pop("task"))
+            task = StackTask.parse(options.pop("task"))
+            self._check_task_objects(task, self._scene_props(task))
+            self.task = task
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; use task, object_set")
         scene = self._ensure_scene(self._layout(self.np_random))
@@ -183,6 +192,29 @@ class RGBStackingEnv(gym.Env):
         self._steps = 0
         self._held = 0
         return self._observation(), self._info(stacked=False)
+
+    def set_task(self, task: str | tuple[str, str] | StackTask) -> StackTask:
+        """Switch the task mid-episode (dispatcher programs); success counting restarts."""
+        task = StackTask.parse(task)
+        if self.config.condition == "single-object":
+            raise ValueError("the single-object scene holds only its episode's two objects; "
+                             "switch tasks with reset(options={'task': ...})")
+        self._check_task_objects(task, self.scene.object_names)
+        self.task = task
+        self._held = 0
+        return task
+
+    def _scene_props(self, task: StackTask) -> tuple[str, ...]:
+        if self.config.condition == "single-object":
+            return (task.top, task.bottom)
+        return COLOURS + ((EXTRA_PROP,) if self.config.condition == "four-objects" else ())
+
+    def _check_task_objects(self, task: StackTask, present: tuple[str, ...]) -> None:
+        missing = [o for o in (task.top, task.bottom) if o not in present]
+        if missing:
+            raise ValueError(f"task {task.text!r} names {', '.join(missing)}, which is not in "
+                             f"this scene ({', '.join(present)}); {EXTRA_PROP} exists only in "
+                             "the four-objects condition")
 
     def step(self, action: np.ndarray):
         if self.scene is None:

@@ -15,6 +15,10 @@ import numpy as np
 
 COLOURS: tuple[str, ...] = ("red", "green", "blue")
 """The three task colours, in the benchmark's order."""
+EXTRA_PROP = "magenta"
+"""Name (and colour) of the fourth object of the ``four-objects`` condition."""
+PROP_NAMES: tuple[str, ...] = (*COLOURS, EXTRA_PROP)
+"""Every prop name a task may refer to."""
 
 RGBA: dict[str, tuple[float, float, float, float]] = {
     "red": (0.85, 0.1, 0.1, 1.0),

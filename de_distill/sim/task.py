@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from de_distill.sim.objects import COLOURS
+from de_distill.sim.objects import COLOURS, PROP_NAMES
 from de_distill.sim.scene import Scene
 
 SUCCESS_XY_TOLERANCE = 0.05
@@ -31,8 +31,9 @@ class StackTask:
 
     def __post_init__(self) -> None:
         for colour in (self.top, self.bottom):
-            if colour not in COLOURS:
-                raise ValueError(f"unknown colour {colour!r}; choose from {', '.join(COLOURS)}")
+            if colour not in PROP_NAMES:
+                raise ValueError(
+                    f"unknown colour {colour!r}; choose from {', '.join(PROP_NAMES)}")
         if self.top == self.bottom:
             raise ValueError(f"cannot stack {self.top} on itself; pick two different colours")
 
@@ -48,7 +49,7 @@ class StackTask:
         if match is None:
             raise ValueError(
                 f"malformed task {spec!r}; write 'stack TOP on BOTTOM' or 'TOP-on-BOTTOM' "
-                f"with colours from {', '.join(COLOURS)}"
+                f"with colours from {', '.join(PROP_NAMES)}"
             )
         return cls(match.group(1).lower(), match.group(2).lower())
 

@@ -109,6 +109,9 @@ def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfi
     held = scene.grasped_object()
     top_v = scene.object_vertices(task.top)
     top_high = float(top_v[:, 2].max())
+    # Highest point of every other prop: travel clears them all, not just the target.
+    others_high = max(float(scene.object_vertices(n)[:, 2].max())
+                      for n in scene.object_names if n != task.top)
     wz = 0.0
 
     if is_stacked(scene, task, ignore_robot=True):
@@ -126,8 +129,9 @@ def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfi
         # Where the TCP must go, kept inside the workspace (the best reachable placement).
         xy = np.clip(tcp[:2] + offset, WORKSPACE_LOW[:2], WORKSPACE_HIGH[:2])
         if np.linalg.norm(xy - tcp[:2]) > cfg.place_gate:
-            lift = max(0.0, cfg.carry_clearance - clearance)
-            xy = xy if clearance > 0.0 else tcp[:2]
+            travel_clearance = float(top_v[:, 2].min()) - others_high
+            lift = max(0.0, cfg.carry_clearance - travel_clearance)
+            xy = xy if travel_clearance > 0.0 else tcp[:2]
             target = np.array([xy[0], xy[1], tcp[2] + lift])
         else:
             descend = max(clearance - cfg.place_clearance, 0.004)
@@ -138,6 +142,7 @@ def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfi
         low = float(top_v[:, 2].min())
         grasp_z = max(min(top_high - 0.025, low + 0.025), low + 0.012, WORKSPACE_LOW[2] + 0.001)
         hover_z = max(grasp_z + cfg.approach_height, top_high + 0.03)
+        travel_z = max(hover_z, others_high + 0.03)
         yaw_err = plan.yaw - yaw
         xy_err = float(np.linalg.norm(centre - tcp[:2]))
         closing = opening < min(plan.width + 0.012, MAX_OPENING - 0.004)
@@ -157,8 +162,9 @@ def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfi
                 target = tcp  # wait for the fingers to open
             elif aligned:
                 target = np.array([centre[0], centre[1], grasp_z])
-            elif tcp[2] < hover_z - 0.01 and xy_err > 0.02:
-                target = np.array([tcp[0], tcp[1], hover_z])
+            elif xy_err > 0.02:  # travel above every prop, rising first
+                xy = centre if tcp[2] >= travel_z - 0.01 else tcp[:2]
+                target = np.array([xy[0], xy[1], travel_z])
             else:
                 target = np.array([centre[0], centre[1], hover_z])
     return np.array([*_velocity(target, tcp, cfg), wz, grip], dtype=np.float32)
