@@ -51,14 +51,18 @@ def make_segmenter(name: str, **kwargs) -> Segmenter:
     return factory(**kwargs)
 
 
-HUE_RANGES: dict[str, tuple[tuple[int, int], ...]] = {
-    "red": ((0, 8), (172, 180)),
-    "yellow": ((20, 35),),
-    "green": ((40, 85),),
-    "blue": ((100, 130),),
-    "magenta": ((140, 165),),
+HUE_RANGES: dict[str, tuple[int, int]] = {
+    "red": (-8, 8),
+    "yellow": (20, 35),
+    "green": (40, 85),
+    "blue": (100, 130),
+    "magenta": (140, 165),
 }
-"""OpenCV hue intervals (0-180) of each object colour."""
+"""OpenCV hue interval (0-180) of each object colour; red's wraps around 0."""
+_HUE_SHIFT = 10
+# Shifting every hue by _HUE_SHIFT makes each interval contiguous: one inRange per colour.
+_SHIFT_LUT = np.stack([(np.arange(256) + _HUE_SHIFT) % 180, np.arange(256), np.arange(256)],
+                      axis=-1).astype(np.uint8)[None]
 
 
 @register_segmenter("color")
@@ -70,11 +74,15 @@ class ColorSegmenter(Segmenter):
 
     name = "color"
 
-    def __init__(self, min_saturation: int = 120, min_value: int = 40) -> None:
+    def __init__(self, min_saturation: int = 120, min_value: int = 40,
+                 median_filter: int = 3) -> None:
         self.min_saturation = min_saturation
         """Pixels less saturated than this (grey basket, dark gripper) are background."""
         self.min_value = min_value
         """Pixels darker than this are background."""
+        self.median_filter = median_filter
+        """Odd side of the median filter smoothing each mask (0: none); it removes the
+        fringe that 4:2:0 video smears around coloured objects."""
 
     def segment(self, images, queries, physics=None) -> Masks:
         for q in queries:
@@ -82,15 +90,19 @@ class ColorSegmenter(Segmenter):
                 raise ValueError(f"colour backend knows {', '.join(HUE_RANGES)}, not {q!r}")
         out = {}
         for cam, rgb in images.items():
-            hsv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV)
-            hue = hsv[..., 0]
-            vivid = (hsv[..., 1] >= self.min_saturation) & (hsv[..., 2] >= self.min_value)
+            hsv = cv2.LUT(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV), _SHIFT_LUT)
             masks = np.zeros((len(queries), *rgb.shape[:2]), dtype=bool)
             for k, q in enumerate(queries):
-                in_range = np.zeros(hue.shape, dtype=bool)
-                for lo, hi in HUE_RANGES[q]:
-                    in_range |= (hue >= lo) & (hue <= hi)
-                masks[k] = in_range & vivid
+                lo, hi = HUE_RANGES[q]
+                mask = cv2.inRange(hsv, (lo + _HUE_SHIFT, self.min_saturation, self.min_value),
+                                   (hi + _HUE_SHIFT, 255, 255))
+                if self.median_filter:  # median of a binary mask = majority vote of the window
+                    n = self.median_filter
+                    votes = cv2.boxFilter(mask // 255, -1, (n, n), normalize=False,
+                                          borderType=cv2.BORDER_REPLICATE)
+                    masks[k] = votes > (n * n) // 2
+                else:
+                    masks[k] = mask > 0
             out[cam] = masks
         return out
 

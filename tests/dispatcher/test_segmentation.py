@@ -61,9 +61,8 @@ def test_color_backend_matches_sim_ground_truth(object_set):
                     checked += 1
     assert checked >= 8
     assert min(raw) >= 0.9, raw
-    # 4:2:0 video halves the colour resolution: at 64 px small objects lose border pixels
-    # (measured mean IoU 0.89-0.93 per set; issue 3 asks for 0.9, see its note).
-    assert np.mean(video) >= 0.85, video
+    # 4:2:0 video halves the colour resolution: at 64 px small objects lose border pixels.
+    assert np.mean(video) >= 0.9, video
     assert min(video) >= 0.7, video
 
 
@@ -82,6 +81,17 @@ def test_sim_backend_re_renders_a_recorded_state_exactly():
         SimSegmenter(env.scene).segment(images, ["red"])
     with pytest.raises(ValueError, match="not in this scene"):
         SimSegmenter(env.scene).segment(images, ["yellow"], state)
+
+
+def test_median_filter_is_a_majority_vote():
+    img = np.zeros((16, 16, 3), np.uint8)
+    img[4:12, 4:12] = (220, 20, 20)
+    img[1, 1] = (220, 20, 20)  # isolated speck: removed
+    img[8, 8] = (128, 128, 128)  # hole inside the square: filled
+    mask = ColorSegmenter().segment({"c": img}, ["red"])["c"][0]
+    assert not mask[1, 1] and mask[8, 8] and mask[5:11, 5:11].all()
+    raw = ColorSegmenter(median_filter=0).segment({"c": img}, ["red"])["c"][0]
+    assert raw[1, 1] and not raw[8, 8]
 
 
 def test_unknown_backend_and_colour():
@@ -103,8 +113,8 @@ def test_dispatcher_views_follow_the_task():
         v = views[cam]
         assert v.shape == (64, 64, 3) and v.dtype == np.uint8
         assert set(np.unique(v)) <= {0, 255}
-        np.testing.assert_array_equal(v[..., 0] > 0, labels[cam] == 2)  # green is label 2
-        np.testing.assert_array_equal(v[..., 1] > 0, labels[cam] == 1)  # red is label 1
+        assert _iou(v[..., 0] > 0, labels[cam] == 2) > 0.9  # green is label 2
+        assert _iou(v[..., 1] > 0, labels[cam] == 1) > 0.9  # red is label 1
         assert v[..., 2].sum() > 0
     d.set_task("stack red on green")
     swapped = d.views(images)
