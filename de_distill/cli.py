@@ -35,6 +35,13 @@ def _pairs(value: str) -> tuple[str, ...]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _task(value: str) -> str:
+    try:
+        return StackTask.parse(value).text
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _positive(value: str) -> int:
     try:
         n = int(value)
@@ -65,6 +72,25 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("eval", help="success of a policy over object sets and colour pairs")
     ev.add_argument("--policy", default="scripted", help="teacher spec, e.g. 'scripted'")
     _add_sweep_flags(ev, "cubes", "all", 10)
+
+    co = sub.add_parser("collect", help="record a teacher's episodes as a LeRobot dataset")
+    co.add_argument("--teacher", default="scripted",
+                    help="scripted | pretrained | lerobot:PATH | plugin:MODULE:FACTORY")
+    co.add_argument("--sets", type=_sets, default=_sets("cubes"),
+                    help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
+    co.add_argument("--task", type=_task, default="stack red on blue", help="task for the teacher")
+    co.add_argument("--episodes", type=_positive, default=10, help="episodes to keep")
+    co.add_argument("--out", type=Path, required=True, help="output dataset directory")
+    co.add_argument("--images", action="store_true", help="lossless PNG images instead of video")
+    co.add_argument("--vcodec", choices=("h264", "libsvtav1"), default="h264")
+    co.add_argument("--image-size", type=_positive, default=64, help="camera resolution")
+    co.add_argument("--successful-only", action="store_true", help="keep successful episodes")
+    co.add_argument("--workers", type=_positive, default=1, help="rollout processes")
+    co.add_argument("--seed", type=int, default=0, help="seed of the first attempt")
+    co.add_argument("--resume", action="store_true", help="continue an interrupted collection")
+    co.add_argument("--max-attempts", type=_positive, default=None,
+                    help="give up after this many attempts (default 10 x episodes)")
+    co.add_argument("--repo-id", default="", help="LeRobot repo id stored in the dataset")
     return parser
 
 
@@ -103,17 +129,38 @@ def _demo_video(out: Path) -> Path:
     return write_mp4(out / "scripted_set1_red-on-blue.mp4", frames)
 
 
+def _collect(args: argparse.Namespace) -> int:
+    from de_distill.datasets.collect import CollectConfig, collect
+
+    cfg = CollectConfig(
+        out=str(args.out), teacher=args.teacher, sets=args.sets, task=args.task,
+        episodes=args.episodes, seed=args.seed, successful_only=args.successful_only,
+        use_videos=not args.images, vcodec=args.vcodec, image_size=args.image_size,
+        workers=args.workers, repo_id=args.repo_id, max_attempts=args.max_attempts or 0,
+        resume=args.resume,
+    )
+    print(f"dataset: {collect(cfg)}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    from de_distill.eval.rollout import PolicyError
+
     args = build_parser().parse_args(argv)
     try:
         if args.command == "demo":
             code = _evaluate(args, "scripted")
             print(f"video: {_demo_video(args.out)}")
             return code
+        if args.command == "collect":
+            return _collect(args)
         return _evaluate(args, args.policy)
-    except (MissingMeshesError, ValueError) as exc:
+    except (MissingMeshesError, ValueError, FileExistsError, FileNotFoundError) as exc:
         print(f"de-distill {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except (PolicyError, RuntimeError) as exc:
+        print(f"de-distill {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"de-distill {args.command}: interrupted", file=sys.stderr)
         return 130

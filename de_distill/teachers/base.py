@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import abc
+import importlib
 from collections.abc import Callable
+from importlib.metadata import entry_points
 from typing import Any
 
 import numpy as np
@@ -48,9 +50,48 @@ def register_teacher(name: str) -> Callable[[Callable[..., Teacher]], Callable[.
     return decorate
 
 
+ENTRY_POINT_GROUP = "de_distill.teachers"
+"""Python entry-point group under which packages can publish teacher factories."""
+
+
+def _load_plugin(target: str) -> Callable[..., Teacher]:
+    """``module:factory`` (imported only because the user named it) or an entry-point name."""
+    if ":" in target:
+        module_name, _, attr = target.partition(":")
+        try:
+            module = importlib.import_module(module_name)
+        except Exception as exc:
+            raise ValueError(f"plug-in teacher {target!r}: cannot import {module_name!r} "
+                             f"({type(exc).__name__}: {exc})") from None
+        factory = getattr(module, attr, None)
+        if factory is None:
+            raise ValueError(f"plug-in teacher {target!r}: {module_name!r} has no {attr!r}")
+        return factory
+    found = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == target]
+    if not found:
+        raise ValueError(f"no teacher entry point {target!r} in group {ENTRY_POINT_GROUP!r}; "
+                         "write plugin:MODULE:FACTORY for a factory in a module")
+    return found[0].load()
+
+
 def make_teacher(spec: str, **kwargs: Any) -> Teacher:
-    """Build a teacher from its registered name."""
+    """Build a teacher: a registered name, ``lerobot:PATH`` or ``plugin:MODULE:FACTORY``."""
+    kind, sep, target = spec.partition(":")
+    if sep and kind in LOADERS:
+        return LOADERS[kind](target, **kwargs)
+    if sep and kind == "plugin":
+        teacher = _load_plugin(target)(**kwargs)
+        missing = [m for m in ("reset", "act") if not callable(getattr(teacher, m, None))]
+        if missing:
+            raise ValueError(f"plug-in teacher {target!r} returned {type(teacher).__name__}, "
+                             f"which lacks {', '.join(missing)}()")
+        return teacher
     factory = TEACHERS.get(spec)
     if factory is None:
-        raise ValueError(f"unknown teacher {spec!r}; choose from {', '.join(sorted(TEACHERS))}")
+        raise ValueError(f"unknown teacher {spec!r}; choose from {', '.join(sorted(TEACHERS))}, "
+                         f"{', '.join(f'{k}:PATH' for k in LOADERS)}, plugin:MODULE:FACTORY")
     return factory(**kwargs)
+
+
+LOADERS: dict[str, Callable[..., Teacher]] = {}
+"""Teachers loaded from a path, by prefix (``lerobot:PATH``, ``checkpoint:PATH``)."""

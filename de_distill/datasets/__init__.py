@@ -1,0 +1,1 @@
+"""LeRobot recording, re-rendering, publishing and HDF5 interop."""

@@ -1,0 +1,213 @@
+"""``de-distill collect``: roll a teacher out and record its episodes as a LeRobot dataset."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import shutil
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from de_distill.datasets.features import (
+    ACTION,
+    DONE,
+    PHYSICS,
+    REWARD,
+    STATE,
+    SUCCESS,
+    camera_key,
+    recording_features,
+)
+from de_distill.datasets.recording import DatasetWriter, is_dataset
+from de_distill.datasets.staging import EpisodeMeta, Staging
+from de_distill.eval.rollout import act_checked
+from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.objects import check_object_set
+from de_distill.sim.task import StackTask
+from de_distill.teachers import make_teacher
+
+
+@dataclass
+class CollectConfig:
+    """Everything ``collect`` needs; saved beside staged episodes so a resume matches."""
+
+    out: str
+    """Output dataset directory."""
+    teacher: str = "scripted"
+    """Teacher spec (``scripted``, ``pretrained``, ``lerobot:PATH``, ``plugin:mod:fn``)."""
+    sets: tuple[str, ...] = ("cubes",)
+    """Object sets; attempt ``a`` uses ``sets[a % len(sets)]``."""
+    task: str = "stack red on blue"
+    """Task the teacher is asked to do."""
+    episodes: int = 10
+    """Episodes to keep."""
+    seed: int = 0
+    """Attempt ``a`` uses seed ``seed + a``."""
+    successful_only: bool = False
+    """Keep only successful episodes (attempts continue until ``episodes`` are kept)."""
+    use_videos: bool = True
+    """Store cameras as video (``False``: lossless PNG images)."""
+    vcodec: str = "h264"
+    """Video codec (``h264`` or ``libsvtav1``)."""
+    image_size: int = 64
+    """Camera resolution."""
+    workers: int = 1
+    """Rollout processes (the dataset is written by the main process meanwhile)."""
+    repo_id: str = ""
+    """LeRobot repo id stored in the dataset (default ``local/<out name>``)."""
+    max_attempts: int = 0
+    """Give up after this many attempts (0: ``10 * episodes``)."""
+    resume: bool = False
+    """Continue an interrupted collection staged beside ``out``."""
+    extra: dict = field(default_factory=dict)
+    """Free-form notes copied into the dataset metadata."""
+
+    def validate(self) -> None:
+        if self.episodes < 1:
+            raise ValueError("--episodes must be at least 1")
+        for s in self.sets:
+            check_object_set(s)
+        StackTask.parse(self.task)
+        make_teacher(self.teacher)  # unknown specs fail before any process starts
+
+
+_WORKER_ENVS: dict[tuple, RGBStackingEnv] = {}
+_WORKER_TEACHERS: dict[str, object] = {}
+
+
+def run_attempt(cfg: CollectConfig, attempt: int, staging_root: str) -> dict:
+    """Roll out one attempt and stage it; runs in a worker process."""
+    object_set = cfg.sets[attempt % len(cfg.sets)]
+    key = (object_set, cfg.image_size)
+    env = _WORKER_ENVS.get(key)
+    if env is None:
+        env = _WORKER_ENVS[key] = RGBStackingEnv(object_set=object_set, image_size=cfg.image_size)
+    teacher = _WORKER_TEACHERS.get(cfg.teacher)
+    if teacher is None:
+        teacher = _WORKER_TEACHERS[cfg.teacher] = make_teacher(cfg.teacher)
+    teacher.bind(env)
+    task = StackTask.parse(cfg.task)
+    seed = cfg.seed + attempt
+    obs, info = env.reset(seed=seed, options={"task": task})
+    teacher.reset(task)
+    rows: dict[str, list] = {k: [] for k in (STATE, PHYSICS, ACTION, REWARD, SUCCESS, DONE)}
+    rows.update({camera_key(c): [] for c in CAMERA_NAMES})
+    for step in range(env.config.max_steps):
+        action = act_checked(teacher, obs, step)
+        for c in CAMERA_NAMES:
+            rows[camera_key(c)].append(obs[c])
+        rows[STATE].append(obs["state"])
+        rows[PHYSICS].append(obs["physics"])
+        rows[ACTION].append(action)
+        obs, reward, terminated, truncated, info = env.step(action)
+        rows[REWARD].append([reward])
+        rows[SUCCESS].append([info["success"]])
+        rows[DONE].append([terminated or truncated])
+        if terminated or truncated:
+            break
+    success = bool(info["success"])
+    meta = EpisodeMeta(attempt=attempt, seed=seed, object_set=object_set,
+                       objects=info["objects"], task=task.text, teacher=teacher.name,
+                       success=success, length=len(rows[ACTION]))
+    keep = success or not cfg.successful_only
+    frames = {k: np.asarray(v, dtype=_DTYPES.get(k, np.uint8)) for k, v in rows.items()}
+    Staging(Path(staging_root)).write(meta, frames if keep else None)
+    return asdict(meta) | {"kept": keep}
+
+
+_DTYPES = {STATE: np.float32, PHYSICS: np.float64, ACTION: np.float32, REWARD: np.float32,
+           SUCCESS: bool, DONE: bool}
+
+
+def staging_path(out: Path) -> Path:
+    return out.with_name(out.name + ".staging")
+
+
+def _check_resume(cfg: CollectConfig, staging: Staging) -> None:
+    saved = staging.root / "config.json"
+    mine = {k: v for k, v in asdict(cfg).items()
+            if k not in ("workers", "episodes", "extra", "resume", "max_attempts")}
+    mine["sets"] = list(mine["sets"])
+    if saved.exists():
+        theirs = json.loads(saved.read_text())
+        diff = sorted(k for k in mine if theirs.get(k) != mine[k])
+        if diff:
+            raise ValueError(f"--resume with different settings than the staged run: "
+                             f"{', '.join(diff)}; use the same flags or a new --out")
+    else:
+        saved.write_text(json.dumps(mine))
+
+
+def collect(cfg: CollectConfig, progress: bool = True) -> Path:
+    """Collect ``cfg.episodes`` episodes into a LeRobot dataset at ``cfg.out``."""
+    cfg.validate()
+    out = Path(cfg.out)
+    staging = Staging(staging_path(out)) if not is_dataset(out) else None
+    if staging is None:
+        raise FileExistsError(f"{out} already holds a finished dataset; choose a new --out")
+    if any(staging.root.glob("attempt_*")) and not cfg.resume:
+        raise FileExistsError(f"an interrupted collection is staged in {staging.root}; pass "
+                              "--resume to continue it, or delete that directory")
+    _check_resume(cfg, staging)
+    done = staging.done()
+    probe = RGBStackingEnv(object_set=cfg.sets[0], image_size=cfg.image_size)
+    features = recording_features(list(CAMERA_NAMES), cfg.image_size,
+                                  probe.scene.state_size(), cfg.use_videos)
+    probe.close()
+    writer = DatasetWriter(out, cfg.repo_id or f"local/{out.name}", 20, features,
+                           use_videos=cfg.use_videos, vcodec=cfg.vcodec)
+    max_attempts = cfg.max_attempts or 10 * cfg.episodes
+    bar = tqdm(total=cfg.episodes, desc=f"collect {cfg.teacher}", unit="ep", disable=not progress)
+    written, next_write, next_attempt = 0, 0, 0
+    in_flight: dict[Future, int] = {}
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(max(1, cfg.workers), mp_context=ctx) as pool:
+        try:
+            while True:
+                # Write finished attempts in attempt order: the dataset never depends on timing.
+                while next_write in done and written < cfg.episodes:
+                    meta = done[next_write]
+                    if meta["kept"]:
+                        writer.add_episode(staging.frames(next_write), meta["task"], meta)
+                        written += 1
+                        bar.update()
+                    next_write += 1
+                kept = sum(1 for a, m in done.items() if m["kept"] and a >= next_write)
+                if written >= cfg.episodes:
+                    break
+                while (len(in_flight) < 2 * max(1, cfg.workers)
+                       and written + kept + len(in_flight) < cfg.episodes):
+                    while next_attempt in done or next_attempt in in_flight.values():
+                        next_attempt += 1
+                    if next_attempt >= max_attempts:
+                        break
+                    in_flight[pool.submit(run_attempt, cfg, next_attempt,
+                                          str(staging.root))] = next_attempt
+                if not in_flight:
+                    raise RuntimeError(
+                        f"only {written + kept} of {cfg.episodes} episodes after {max_attempts} "
+                        f"attempts (teacher {cfg.teacher!r} rarely succeeds?); "
+                        "raise --max-attempts")
+                finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+                for future in finished:
+                    in_flight.pop(future)
+                    meta = future.result()
+                    done[meta["attempt"]] = meta
+                successes = [m["success"] for m in done.values()]
+                bar.set_postfix(success=f"{np.mean(successes):.0%}", attempts=len(done))
+        except BaseException:
+            for future in in_flight:
+                future.cancel()
+            raise
+        finally:
+            bar.close()
+    info = {"teacher": cfg.teacher, "sets": list(cfg.sets), "task": cfg.task,
+            "successful_only": cfg.successful_only, "seed": cfg.seed, "extra": cfg.extra}
+    path = writer.finish(info)
+    shutil.rmtree(staging.root)
+    return path

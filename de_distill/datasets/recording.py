@@ -1,0 +1,78 @@
+"""Writing LeRobot datasets atomically: build in ``DIR.partial``, rename when complete."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from de_distill.datasets.features import METADATA_FILE
+
+VIDEO_CODECS = ("h264", "libsvtav1")
+"""Video encoders offered for camera features (h264 is the fast one on CPUs)."""
+
+
+def partial_path(out: Path) -> Path:
+    return out.with_name(out.name + ".partial")
+
+
+def is_dataset(path: Path) -> bool:
+    """A finished LeRobot v3 dataset directory (``meta/info.json`` present)."""
+    return (Path(path) / "meta" / "info.json").is_file()
+
+
+class DatasetWriter:
+    """Appends whole episodes to a new LeRobot dataset under ``out.partial``."""
+
+    def __init__(self, out: Path, repo_id: str, fps: int, features: dict, *,
+                 use_videos: bool, vcodec: str = "h264") -> None:
+        import av
+        from lerobot.configs.video import RGBEncoderConfig
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        av.logging.set_level(av.logging.ERROR)  # the encoder's per-file statistics
+
+        if vcodec not in VIDEO_CODECS:
+            raise ValueError(
+                f"unknown video codec {vcodec!r}; choose from {', '.join(VIDEO_CODECS)}")
+        self.out = Path(out)
+        self.root = partial_path(self.out)
+        shutil.rmtree(self.root, ignore_errors=True)
+        self.root.parent.mkdir(parents=True, exist_ok=True)
+        # 4:4:4 keeps full colour resolution (colour segmentation of 64 px views needs it).
+        encoder = (RGBEncoderConfig(vcodec="h264", pix_fmt="yuv444p", preset="ultrafast", crf=18)
+                   if vcodec == "h264" else RGBEncoderConfig())
+        self.dataset = LeRobotDataset.create(repo_id, fps=fps, features=features, root=self.root,
+                                             use_videos=use_videos, rgb_encoder=encoder)
+        self.keys = [k for k in features]
+        self.episodes: list[dict] = []
+
+    def add_episode(self, frames: dict[str, np.ndarray], task: str, meta: dict) -> None:
+        length = len(next(iter(frames.values())))
+        for t in range(length):
+            frame = {k: frames[k][t] for k in self.keys}
+            frame["task"] = task
+            self.dataset.add_frame(frame)
+        self.dataset.save_episode(parallel_encoding=False)
+        self.episodes.append(meta)
+
+    def finish(self, info: dict) -> Path:
+        """Finalize, write our sidecar metadata, and move the dataset into place."""
+        self.dataset.finalize()
+        scratch = self.root / "images"  # LeRobot's frame scratch space, empty once encoded
+        if scratch.is_dir() and not any(scratch.rglob("*.png")):
+            shutil.rmtree(scratch)
+        sidecar = self.root / METADATA_FILE
+        sidecar.write_text(json.dumps(info | {"episodes": self.episodes}, indent=1))
+        if self.out.exists():
+            shutil.rmtree(self.out)
+        self.root.replace(self.out)
+        return self.out
+
+
+def read_metadata(root: Path) -> dict:
+    """Our sidecar metadata of a dataset this project wrote ({} for a foreign dataset)."""
+    path = Path(root) / METADATA_FILE
+    return json.loads(path.read_text()) if path.is_file() else {}

@@ -1,0 +1,146 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from de_distill.cli import main
+from de_distill.datasets.collect import CollectConfig, collect, staging_path
+from de_distill.datasets.features import ACTION, PHYSICS, camera_key
+from de_distill.datasets.recording import is_dataset, read_metadata
+from de_distill.sim import RGBStackingEnv, StackTask
+from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.teachers import expert_action
+
+PLUGINS = "plugin:tests.teachers.plugin_teachers"
+
+
+def _load(root: Path) -> LeRobotDataset:
+    return LeRobotDataset(f"local/{root.name}", root=root, video_backend="pyav")
+
+
+@pytest.fixture(scope="module")
+def image_dataset(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("collect") / "expert"
+    collect(CollectConfig(out=str(out), sets=("cubes", "set1"), episodes=3, use_videos=False),
+            progress=False)
+    return out
+
+
+def test_collect_writes_a_lerobot_dataset(image_dataset):
+    ds = _load(image_dataset)
+    assert ds.num_episodes == 3 and len(ds) == ds.meta.info.total_frames > 100
+    assert {camera_key(c) for c in CAMERA_NAMES} | {"observation.state", ACTION, PHYSICS,
+                                                     "next.reward", "next.success",
+                                                     "next.done"} <= set(ds.features)
+    batch = next(iter(torch.utils.data.DataLoader(ds, batch_size=16, shuffle=True)))
+    assert batch[camera_key("front_left")].shape == (16, 3, 64, 64)
+    assert batch[ACTION].shape == (16, 5) and batch["task"][0] == "stack red on blue"
+    meta = read_metadata(image_dataset)
+    assert [e["seed"] for e in meta["episodes"]] == [0, 1, 2]
+    assert [e["object_set"] for e in meta["episodes"]] == ["cubes", "set1", "cubes"]
+    assert meta["episodes"][1]["objects"] == {"red": "r3", "green": "s0", "blue": "b2"}
+    assert all(e["success"] for e in meta["episodes"])
+    assert not staging_path(image_dataset).exists()
+
+
+def test_recorded_values_round_trip(image_dataset):
+    ds = _load(image_dataset)
+    meta = read_metadata(image_dataset)["episodes"][1]
+    env = RGBStackingEnv(object_set=meta["object_set"])
+    env.reset(seed=meta["seed"])
+    start = int(ds.meta.episodes[1]["dataset_from_index"])
+    task = StackTask.parse(meta["task"])
+    for i in (start, start + 25, start + meta["length"] - 1):
+        frame = ds[i]
+        env.scene.set_state(frame[PHYSICS].numpy())
+        images = env.scene.render()
+        for cam in CAMERA_NAMES:
+            stored = (frame[camera_key(cam)].permute(1, 2, 0).numpy() * 255).round()
+            np.testing.assert_array_equal(stored.astype(np.uint8), images[cam])
+        # The expert is a function of the state: its label is reproduced from the stored state.
+        np.testing.assert_allclose(frame[ACTION].numpy(), expert_action(env.scene, task), atol=1e-5)
+    last = ds[start + meta["length"] - 1]
+    assert bool(last["next.done"]) and bool(last["next.success"])
+
+
+def _staged(out: Path) -> int:
+    return len(list(staging_path(out).glob("attempt_*.json")))
+
+
+def test_killed_collection_resumes_to_exactly_n_episodes(tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "de_distill.cli", "collect", "--episodes", "5", "--out", str(out),
+           "--sets", "cubes,set2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + 120
+    while _staged(out) < 2 and time.time() < deadline:
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    staged = _staged(out)
+    assert 2 <= staged < 5
+    assert not is_dataset(out)  # nothing half-written where the dataset belongs
+    assert main(["collect", "--episodes", "5", "--out", str(out), "--sets", "cubes,set2"]) == 2
+    assert main(["collect", "--episodes", "5", "--out", str(out), "--sets", "cubes,set2",
+                 "--resume"]) == 0
+    ds = _load(out)
+    assert ds.num_episodes == 5
+    seeds = [e["seed"] for e in read_metadata(out)["episodes"]]
+    assert seeds == [0, 1, 2, 3, 4]
+    # Same as an uninterrupted run of the same seeds.
+    fresh = tmp_path / "fresh"
+    assert main(["collect", "--episodes", "5", "--out", str(fresh), "--sets", "cubes,set2"]) == 0
+    a, b = _load(out), _load(fresh)
+    np.testing.assert_array_equal(np.stack(a.hf_dataset[ACTION]), np.stack(b.hf_dataset[ACTION]))
+
+
+def test_resume_with_other_settings_is_refused(tmp_path, capsys):
+    out = tmp_path / "x"
+    staging = staging_path(out)
+    staging.mkdir(parents=True)
+    (staging / "config.json").write_text(json.dumps({"teacher": "scripted", "sets": ["set3"]}))
+    (staging / "attempt_000000.json").write_text("{}")
+    assert main(["collect", "--episodes", "2", "--out", str(out), "--resume"]) == 2
+    assert "different settings" in capsys.readouterr().err
+
+
+def test_successful_only_gives_up_clearly(tmp_path, capsys):
+    out = tmp_path / "idle"
+    code = main(["collect", "--teacher", f"{PLUGINS}:make_idle", "--episodes", "1",
+                 "--out", str(out), "--successful-only", "--max-attempts", "2"])
+    assert code == 1
+    assert "only 0 of 1 episodes after 2 attempts" in capsys.readouterr().err
+    assert not is_dataset(out)
+
+
+def test_plugin_teacher_is_recorded(tmp_path):
+    out = tmp_path / "plugin"
+    assert main(["collect", "--teacher", f"{PLUGINS}:make_idle", "--episodes", "1",
+                 "--out", str(out), "--images"]) == 0
+    meta = read_metadata(out)
+    assert meta["teacher"] == f"{PLUGINS}:make_idle"
+    assert meta["episodes"][0]["teacher"] == "idle" and meta["episodes"][0]["length"] == 400
+
+
+@pytest.mark.parametrize("teacher,message", [
+    (f"{PLUGINS}:make_broken", "policy 'broken' raised at step 0: motor driver exploded"),
+    (f"{PLUGINS}:make_not_a_teacher", "lacks reset, act"),
+    ("plugin:no_such_module:make", "cannot import 'no_such_module'"),
+    ("plugin:tests.teachers.plugin_teachers:nothing", "has no 'nothing'"),
+    ("wizard", "unknown teacher 'wizard'"),
+])
+def test_bad_teachers_fail_in_one_line(tmp_path, capsys, teacher, message):
+    out = tmp_path / "bad"
+    assert main(["collect", "--teacher", teacher, "--episodes", "1", "--out", str(out)]) != 0
+    err = capsys.readouterr().err.strip()
+    assert message in err.splitlines()[-1] and "Traceback" not in err
+    assert not is_dataset(out)
