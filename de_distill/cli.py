@@ -9,6 +9,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from de_distill.dispatcher.representations import REPRESENTATIONS
 from de_distill.sim.objects import OBJECT_SETS, MissingMeshesError, check_object_set
 from de_distill.sim.task import ALL_PAIRS, StackTask
 
@@ -38,6 +39,15 @@ def _pairs(value: str) -> tuple[str, ...]:
 def _task(value: str) -> str:
     try:
         return StackTask.parse(value).text
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _any_task(value: str) -> str:
+    from de_distill.dispatcher import parse_task
+
+    try:
+        return parse_task(value).text
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
@@ -91,6 +101,15 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--max-attempts", type=_positive, default=None,
                     help="give up after this many attempts (default 10 x episodes)")
     co.add_argument("--repo-id", default="", help="LeRobot repo id stored in the dataset")
+
+    re_ = sub.add_parser("render", help="re-render a dataset through the dispatcher")
+    re_.add_argument("--input", type=Path, required=True, help="source LeRobot dataset")
+    re_.add_argument("--out", type=Path, required=True, help="output dataset directory")
+    re_.add_argument("--representation", choices=tuple(REPRESENTATIONS), default="mask+edge")
+    re_.add_argument("--backend", choices=("sim", "color", "owlvit"), default="sim")
+    re_.add_argument("--task", type=_any_task, default=None,
+                     help="task override, e.g. 'stack green on red'")
+    re_.add_argument("--owlvit-model", default="", help="OWL-ViT model directory")
     return parser
 
 
@@ -154,6 +173,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return code
         if args.command == "collect":
             return _collect(args)
+        if args.command == "render":
+            from de_distill.datasets.render import RenderConfig, render_dataset
+
+            print(f"dataset: {render_dataset(RenderConfig(
+                input=str(args.input), out=str(args.out), representation=args.representation,
+                backend=args.backend, task=args.task or "", owlvit_model=args.owlvit_model))}")
+            return 0
         return _evaluate(args, args.policy)
     except (MissingMeshesError, ValueError, FileExistsError, FileNotFoundError) as exc:
         print(f"de-distill {args.command}: error: {exc}", file=sys.stderr)

@@ -76,3 +76,56 @@ def read_metadata(root: Path) -> dict:
     """Our sidecar metadata of a dataset this project wrote ({} for a foreign dataset)."""
     path = Path(root) / METADATA_FILE
     return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def _writer_process(args: tuple, inbox, outbox) -> None:
+    try:
+        writer = DatasetWriter(*args[:4], **args[4])
+        while True:
+            message = inbox.get()
+            if message[0] == "episode":
+                writer.add_episode(*message[1:])
+            else:
+                outbox.put(("done", str(writer.finish(message[1]))))
+                return
+    except BaseException as exc:  # reported to the parent, which raises it
+        outbox.put(("error", f"{type(exc).__name__}: {exc}"))
+
+
+class BackgroundDatasetWriter:
+    """A :class:`DatasetWriter` in its own process: encoding overlaps the caller's work."""
+
+    def __init__(self, out: Path, repo_id: str, fps: int, features: dict, **kwargs) -> None:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        self._inbox, self._outbox = ctx.Queue(maxsize=2), ctx.Queue()
+        self._process = ctx.Process(target=_writer_process,
+                                    args=((out, repo_id, fps, features, kwargs),
+                                          self._inbox, self._outbox), daemon=True)
+        self._process.start()
+
+    def _check(self) -> None:
+        if not self._outbox.empty():
+            kind, text = self._outbox.get()
+            raise RuntimeError(f"dataset writer failed: {text}")
+        if not self._process.is_alive():
+            raise RuntimeError("dataset writer process died")
+
+    def add_episode(self, frames: dict[str, np.ndarray], task: str, meta: dict) -> None:
+        self._check()
+        self._inbox.put(("episode", frames, task, meta))
+
+    def finish(self, info: dict) -> Path:
+        self._check()
+        self._inbox.put(("finish", info))
+        kind, text = self._outbox.get()
+        self._process.join()
+        if kind == "error":
+            raise RuntimeError(f"dataset writer failed: {text}")
+        return Path(text)
+
+    def close(self) -> None:
+        if self._process.is_alive():
+            self._process.kill()
+            self._process.join()

@@ -46,15 +46,38 @@ class MultiCameraRenderer:
         self._model = model
 
     def render(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
+        """RGB images, uint8 (H, W, 3) per camera."""
+        image = self._draw(data)
+        s = self.size
+        return {name: image[:, i * s:(i + 1) * s].copy() for i, name in enumerate(self.cameras)}
+
+    def segmentation(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
+        """Geom id per pixel, int32 (H, W) per camera; -1 where no geom is seen."""
+        flags = self._scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        try:
+            image = self._draw(data).astype(np.int32)
+        finally:
+            flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+        # Pixel colour encodes 1 + the index of the drawn mjvGeom; map those to model geoms.
+        segid = image[..., 0] + (image[..., 1] << 8) + (image[..., 2] << 16)
+        geoms = self._scene.geoms[: self._scene.ngeom]
+        lookup = np.full(self._scene.ngeom + 1, -1, dtype=np.int32)
+        for i, g in enumerate(geoms):
+            if g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                lookup[i + 1] = g.objid
+        ids = lookup[np.clip(segid, 0, self._scene.ngeom)]
+        s = self.size
+        return {name: ids[:, i * s:(i + 1) * s].copy() for i, name in enumerate(self.cameras)}
+
+    def _draw(self, data: mujoco.MjData) -> np.ndarray:
         self._gl.make_current()
         for cam, viewport in zip(self._cams, self._viewports, strict=True):
             mujoco.mjv_updateScene(self._model, data, self._option, self._perturb, cam,
                                    mujoco.mjtCatBit.mjCAT_ALL, self._scene)
             mujoco.mjr_render(viewport, self._scene, self._context)
         mujoco.mjr_readPixels(self._pixels, None, self._full, self._context)
-        image = self._pixels[::-1]
-        s = self.size
-        return {name: image[:, i * s:(i + 1) * s].copy() for i, name in enumerate(self.cameras)}
+        return self._pixels[::-1]
 
     def close(self) -> None:
         if self._gl is not None:

@@ -64,8 +64,7 @@ class Scene:
         self._geom_label = np.zeros(m.ngeom + 1, dtype=np.uint8)
         for k, n in enumerate(self.object_names):
             self._geom_label[self.object_geom[n] + 1] = k + 1
-        self._renderer: mujoco.Renderer | None = None
-        self._rgb_renderers: dict[tuple[str, ...], MultiCameraRenderer] = {}
+        self._renderers: dict[tuple[str, ...], MultiCameraRenderer] = {}
         mujoco.mj_forward(m, self.data)
 
     # --- gripper -----------------------------------------------------------------------
@@ -167,40 +166,24 @@ class Scene:
         mujoco.mj_forward(m, d)
 
     # --- rendering ---------------------------------------------------------------------
-    @property
-    def renderer(self) -> mujoco.Renderer:
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
-        return self._renderer
+    def _camera_renderer(self, cameras: tuple[str, ...]) -> MultiCameraRenderer:
+        cameras = tuple(cameras)
+        renderer = self._renderers.get(cameras)
+        if renderer is None:
+            renderer = MultiCameraRenderer(self.model, cameras, self.image_size)
+            self._renderers[cameras] = renderer
+        return renderer
 
     def render(self, cameras: tuple[str, ...] = CAMERA_NAMES) -> dict[str, np.ndarray]:
         """RGB images, uint8 (H, W, 3) per camera, rendered in one pass."""
-        cameras = tuple(cameras)
-        renderer = self._rgb_renderers.get(cameras)
-        if renderer is None:
-            renderer = MultiCameraRenderer(self.model, cameras, self.image_size)
-            self._rgb_renderers[cameras] = renderer
-        return renderer.render(self.data)
+        return self._camera_renderer(cameras).render(self.data)
 
     def segmentation(self, cameras: tuple[str, ...] = CAMERA_NAMES) -> dict[str, np.ndarray]:
         """Label maps, uint8 (H, W) per camera: 0 background, k+1 for ``object_names[k]``."""
-        r = self.renderer
-        r.enable_segmentation_rendering()
-        try:
-            out = {}
-            for cam in cameras:
-                r.update_scene(self.data, camera=cam)
-                seg = r.render()
-                ids = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
-                out[cam] = self._geom_label[ids + 1]
-            return out
-        finally:
-            r.disable_segmentation_rendering()
+        ids = self._camera_renderer(cameras).segmentation(self.data)
+        return {cam: self._geom_label[g + 1] for cam, g in ids.items()}
 
     def close(self) -> None:
-        for renderer in self._rgb_renderers.values():
+        for renderer in self._renderers.values():
             renderer.close()
-        self._rgb_renderers.clear()
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._renderers.clear()

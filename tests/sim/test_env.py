@@ -250,3 +250,30 @@ def test_physics_state_round_trip(env):
         np.testing.assert_array_equal(img, images[cam])
     with pytest.raises(ValueError, match="physics state has shape"):
         env.scene.set_state(state[:-1])
+
+
+def test_one_pass_rendering_matches_mujoco_renderer():
+    """Our viewport renderer gives the same RGB and segmentation as mujoco.Renderer."""
+    import mujoco
+
+    env = RGBStackingEnv(object_set="set5")
+    obs, _ = env.reset(seed=3)
+    for _ in range(15):
+        obs, *_ = env.step(np.array([0.5, 0.5, -1.0, 0.5, 1.0]))
+    scene = env.scene
+    ours_seg = scene.segmentation()
+    reference = mujoco.Renderer(scene.model, 64, 64)
+    for cam in CAMERA_NAMES:
+        reference.update_scene(scene.data, camera=cam)
+        rgb = reference.render()
+        assert (rgb != obs[cam]).any(-1).sum() <= 3  # viewport edge rasterisation
+        reference.enable_segmentation_rendering()
+        reference.update_scene(scene.data, camera=cam)
+        seg = reference.render()
+        reference.disable_segmentation_rendering()
+        geom = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
+        labels = np.zeros_like(geom)
+        for k, name in enumerate(scene.object_names, start=1):
+            labels[geom == scene.object_geom[name]] = k
+        assert (labels != ours_seg[cam]).sum() <= 3
+    reference.close()

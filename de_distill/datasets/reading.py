@@ -1,0 +1,69 @@
+"""Reading whole episodes of a LeRobot v3 dataset as numpy arrays, fast and exactly.
+
+Columns come straight from the parquet files (float64 stays float64, which exact
+re-rendering from physics states needs); videos are decoded sequentially once per episode;
+images come back as uint8 (H, W, 3).
+"""
+
+from __future__ import annotations
+
+import functools
+import io
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+from PIL import Image
+
+from de_distill.datasets.features import IMAGE_PREFIX
+
+
+@functools.lru_cache(maxsize=2)
+def _table(path: Path) -> pa.Table:
+    return pq.read_table(path)
+
+
+def _column(array: pa.ChunkedArray) -> np.ndarray:
+    array = array.combine_chunks()
+    if pa.types.is_fixed_size_list(array.type) or pa.types.is_list(array.type):
+        flat = array.flatten().to_numpy(zero_copy_only=False)
+        return flat.reshape(len(array), -1)
+    return array.to_numpy(zero_copy_only=False)
+
+
+def _decode_image(cell: dict) -> np.ndarray:
+    image = Image.open(io.BytesIO(cell["bytes"])) if cell.get("bytes") else Image.open(cell["path"])
+    return np.asarray(image.convert("RGB"))
+
+
+def read_episode(dataset, episode: int) -> dict[str, np.ndarray]:
+    """Every feature of one episode: arrays of length T (images uint8 (T, H, W, 3))."""
+    from lerobot.datasets.video_utils import decode_video_frames
+
+    meta = dataset.meta
+    ep = meta.episodes[episode]
+    table = _table(Path(dataset.root) / meta.get_data_file_path(episode))
+    rows = table.filter(pc.equal(table["episode_index"], episode))
+    out: dict[str, np.ndarray] = {}
+    for name, feature in meta.features.items():
+        if feature["dtype"] == "video":
+            continue
+        if feature["dtype"] == "image":
+            out[name] = np.stack([_decode_image(c) for c in rows[name].to_pylist()])
+        else:
+            out[name] = _column(rows[name]).reshape(len(rows), *feature["shape"])
+    timestamps = out["timestamp"].reshape(-1)
+    for name in meta.video_keys:
+        start = float(ep[f"videos/{name}/from_timestamp"])
+        frames = decode_video_frames(Path(dataset.root) / meta.get_video_file_path(episode, name),
+                                     [start + float(t) for t in timestamps],
+                                     dataset.tolerance_s, "pyav", return_uint8=True)
+        out[name] = frames.permute(0, 2, 3, 1).numpy()
+    return out
+
+
+def camera_frames(episode: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The episode's camera arrays keyed by camera name."""
+    return {k[len(IMAGE_PREFIX):]: v for k, v in episode.items() if k.startswith(IMAGE_PREFIX)}

@@ -1,0 +1,148 @@
+"""``de-distill render``: re-render a recorded dataset through the dispatcher."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from de_distill.datasets.features import IMAGE_PREFIX, PHYSICS, camera_names
+from de_distill.datasets.reading import camera_frames, read_episode
+from de_distill.datasets.recording import BackgroundDatasetWriter, is_dataset, read_metadata
+from de_distill.dispatcher import Dispatcher, make_segmenter, parse_task
+from de_distill.dispatcher.representations import check_representation
+from de_distill.sim.arena import SceneLayout
+from de_distill.sim.objects import object_spec
+from de_distill.sim.scene import Scene
+
+LEROBOT_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+"""Columns LeRobot adds to every dataset itself."""
+
+
+@dataclass
+class RenderConfig:
+    """How to re-render a dataset."""
+
+    input: str
+    """Source LeRobot dataset directory (any v3 dataset with RGB cameras)."""
+    out: str
+    """Output dataset directory."""
+    representation: str = "mask+edge"
+    """Executor input representation."""
+    backend: str = "sim"
+    """Segmentation backend: ``sim`` (our recordings), ``color`` or ``owlvit`` (any RGB)."""
+    task: str = ""
+    """Task override; empty: each episode's own task."""
+    owlvit_model: str = ""
+    """Model directory or hub id for the ``owlvit`` backend."""
+
+
+def open_dataset(path: str | Path):
+    """Load a local LeRobot dataset, or fail with one line naming the problem."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = Path(path)
+    if not root.is_dir():
+        raise FileNotFoundError(f"dataset directory {root} does not exist")
+    if not is_dataset(root):
+        raise ValueError(f"{root} is not a LeRobot dataset (no meta/info.json); "
+                         "give the directory that `de-distill collect` or LeRobot wrote")
+    try:
+        return LeRobotDataset(f"local/{root.name}", root=root, video_backend="pyav")
+    except Exception as exc:  # a corrupt or partial dataset: name it, no traceback
+        raise ValueError(f"cannot load the dataset in {root}: {type(exc).__name__}: {exc}"
+                         ) from None
+
+
+class DatasetRenderer:
+    """Re-renders every episode of a source dataset through the dispatcher."""
+
+    def __init__(self, cfg: RenderConfig) -> None:
+        check_representation(cfg.representation)
+        self.cfg = cfg
+        self.out = Path(cfg.out)
+        if is_dataset(self.out):
+            raise FileExistsError(f"{self.out} already holds a finished dataset; "
+                                  "choose a new --out")
+        self.source = open_dataset(cfg.input)
+        self.cameras = camera_names(self.source.meta.features)
+        if not self.cameras:
+            raise ValueError(f"{cfg.input} has no camera features ({IMAGE_PREFIX}<name>); "
+                             "the dispatcher needs RGB images")
+        self.recorded = read_metadata(Path(cfg.input))
+        if cfg.backend == "sim" and (PHYSICS not in self.source.meta.features
+                                     or not self.recorded):
+            raise ValueError(f"--backend sim needs the physics state and object ids that "
+                             f"`de-distill collect` records; {cfg.input} has none: use "
+                             "--backend color or owlvit")
+        if cfg.backend == "owlvit" and not cfg.owlvit_model:
+            raise ValueError("--backend owlvit needs --owlvit-model DIR (a model directory)")
+        self.override = parse_task(cfg.task) if cfg.task else None
+        self._dispatcher = None if cfg.backend == "sim" else Dispatcher(
+            make_segmenter(cfg.backend, **({"model": cfg.owlvit_model}
+                                           if cfg.backend == "owlvit" else {})),
+            cfg.representation)
+        self._scenes: dict[SceneLayout, Scene] = {}
+        features = {k: dict(v) for k, v in self.source.meta.features.items()
+                    if k not in LEROBOT_COLUMNS}
+        for cam in self.cameras:
+            view = dict(features[IMAGE_PREFIX + cam], dtype="image")
+            view.pop("info", None)
+            features[IMAGE_PREFIX + cam] = view
+        self.features = features
+        self.carried = [k for k in features if not k.startswith(IMAGE_PREFIX)]
+
+    def _dispatcher_for(self, episode: int) -> Dispatcher:
+        if self._dispatcher is not None:
+            return self._dispatcher
+        objects = self.recorded["episodes"][episode]["objects"]
+        layout = SceneLayout(objects=tuple((n, object_spec(i)) for n, i in objects.items()))
+        if layout not in self._scenes:
+            size = int(self.features[IMAGE_PREFIX + self.cameras[0]]["shape"][0])
+            self._scenes[layout] = Scene(layout, size)
+        return Dispatcher(make_segmenter("sim", scene=self._scenes[layout]),
+                          self.cfg.representation)
+
+    def run(self, progress: bool = True) -> Path:
+        cfg, source = self.cfg, self.source
+        writer = BackgroundDatasetWriter(self.out, f"local/{self.out.name}",
+                                         int(source.meta.fps), self.features, use_videos=False)
+        bar = tqdm(total=source.meta.total_frames, unit="frame", disable=not progress,
+                   desc=f"render {cfg.backend} {cfg.representation}")
+        episodes = self.recorded.get("episodes", [])
+        try:
+            for ep in range(source.num_episodes):
+                data = read_episode(source, ep)
+                dispatcher = self._dispatcher_for(ep)
+                call = dispatcher.set_task(
+                    self.override or parse_task(str(source.meta.episodes[ep]["tasks"][0])))
+                images = camera_frames(data)
+                physics = data.get(PHYSICS) if cfg.backend == "sim" else None
+                views: dict[str, list] = {cam: [] for cam in self.cameras}
+                for t in range(len(data["timestamp"])):
+                    frame_views = dispatcher.views({c: images[c][t] for c in self.cameras},
+                                                   None if physics is None else physics[t])
+                    for cam, view in frame_views.items():
+                        views[cam].append(view)
+                frames = {k: data[k] for k in self.carried}
+                frames |= {IMAGE_PREFIX + c: np.asarray(v) for c, v in views.items()}
+                meta = episodes[ep] if ep < len(episodes) else {"episode_index": ep}
+                writer.add_episode(frames, call.text, dict(meta, task=call.text))
+                bar.update(len(data["timestamp"]))
+            return writer.finish({
+                "derived_from": str(Path(cfg.input).resolve()), "backend": cfg.backend,
+                "representation": cfg.representation, "task_override": cfg.task or None,
+                "source": {k: v for k, v in self.recorded.items() if k != "episodes"},
+            })
+        finally:
+            bar.close()
+            writer.close()
+            for scene in self._scenes.values():
+                scene.close()
+
+
+def render_dataset(cfg: RenderConfig, progress: bool = True) -> Path:
+    """Re-render ``cfg.input`` through the dispatcher into a new dataset at ``cfg.out``."""
+    return DatasetRenderer(cfg).run(progress)
