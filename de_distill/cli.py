@@ -110,6 +110,22 @@ def build_parser() -> argparse.ArgumentParser:
     re_.add_argument("--task", type=_any_task, default=None,
                      help="task override, e.g. 'stack green on red'")
     re_.add_argument("--owlvit-model", default="", help="OWL-ViT model directory")
+
+    pu = sub.add_parser("publish", help="validate a dataset, write its card, push it to the hub")
+    pu.add_argument("dataset", type=Path, help="dataset directory")
+    pu.add_argument("--repo-id", required=True, help="hub repository, USER/NAME")
+    pu.add_argument("--dry-run", action="store_true", help="everything but the upload")
+    pu.add_argument("--private", action="store_true", help="create a private repository")
+
+    ex = sub.add_parser("export", help="write a dataset as a robomimic-style HDF5 file")
+    ex.add_argument("dataset", type=Path, help="dataset directory")
+    ex.add_argument("--format", choices=("hdf5",), default="hdf5")
+    ex.add_argument("--out", type=Path, required=True, help="output .hdf5 file")
+
+    im = sub.add_parser("import", help="read a robomimic-style HDF5 file into a LeRobot dataset")
+    im.add_argument("file", type=Path, help="HDF5 file")
+    im.add_argument("--out", type=Path, required=True, help="output dataset directory")
+    im.add_argument("--videos", action="store_true", help="store cameras as video")
     return parser
 
 
@@ -179,6 +195,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"dataset: {render_dataset(RenderConfig(
                 input=str(args.input), out=str(args.out), representation=args.representation,
                 backend=args.backend, task=args.task or "", owlvit_model=args.owlvit_model))}")
+            return 0
+        if args.command == "publish":
+            from de_distill.datasets.publish import publish
+
+            card = publish(args.dataset, args.repo_id, dry_run=args.dry_run, private=args.private)
+            print(f"card: {card}" + (" (dry run: nothing uploaded)" if args.dry_run else
+                                     f"; pushed to {args.repo_id}"))
+            return 0
+        if args.command == "export":
+            from de_distill.datasets.hdf5 import export_hdf5
+
+            print(f"hdf5: {export_hdf5(args.dataset, args.out)}")
+            return 0
+        if args.command == "import":
+            from de_distill.datasets.hdf5 import import_hdf5
+
+            print(f"dataset: {import_hdf5(args.file, args.out, use_videos=args.videos)}")
             return 0
         return _evaluate(args, args.policy)
     except (MissingMeshesError, ValueError, FileExistsError, FileNotFoundError) as exc:
