@@ -1,0 +1,75 @@
+import numpy as np
+import pytest
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.policies.act.configuration_act import ACTConfig
+from lerobot.policies.factory import make_policy, make_pre_post_processors
+
+from de_distill.cli import main
+from de_distill.datasets.collect import CollectConfig, collect
+from de_distill.datasets.recording import read_metadata
+from de_distill.eval.rollout import PolicyError, run_episode
+from de_distill.sim import RGBStackingEnv, StackTask
+from de_distill.teachers import make_teacher
+
+
+@pytest.fixture(scope="module")
+def act_dir(tmp_path_factory):
+    """A tiny ACT policy trained for a few steps with LeRobot's own API, then saved."""
+    root = tmp_path_factory.mktemp("act")
+    data = collect(CollectConfig(out=str(root / "data"), episodes=1), progress=False)
+    meta = LeRobotDataset("local/data", root=data, video_backend="pyav").meta
+    cfg = ACTConfig(chunk_size=4, n_action_steps=4, dim_model=32, n_heads=2, dim_feedforward=64,
+                    n_encoder_layers=1, n_decoder_layers=1, use_vae=False,
+                    pretrained_backbone_weights=None, device="cpu")
+    policy = make_policy(cfg, ds_meta=meta)
+    pre, post = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    ds = LeRobotDataset("local/data", root=data, video_backend="pyav",
+                        delta_timestamps={"action": [i / 20 for i in range(4)]})
+    optimizer = torch.optim.Adam(policy.parameters(), 1e-3)
+    losses = []
+    for i, batch in enumerate(torch.utils.data.DataLoader(ds, batch_size=8, shuffle=True)):
+        loss, _ = policy.forward(pre(batch))
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(float(loss))
+        if i == 5:
+            break
+    out = root / "policy"
+    for part in (policy, pre, post):
+        part.save_pretrained(out)
+    return out
+
+
+def test_lerobot_policy_directory_as_teacher(act_dir):
+    teacher = make_teacher(f"lerobot:{act_dir}")
+    assert teacher.name == "lerobot:act"
+    env = RGBStackingEnv(object_set="cubes")
+    result = run_episode(env, teacher, seed=0, task=StackTask())
+    assert result.steps > 0
+    obs, _ = env.reset(seed=1)
+    a = make_teacher(f"lerobot:{act_dir}")
+    b = make_teacher(f"lerobot:{act_dir}")
+    for t in (a, b):
+        t.reset(StackTask())
+    action = a.act(obs)
+    assert action.shape == (5,) and np.all(np.isfinite(action))
+    np.testing.assert_allclose(action, b.act(obs), atol=1e-6)
+
+
+def test_collect_with_a_lerobot_teacher(act_dir, tmp_path):
+    out = tmp_path / "act_episodes"
+    assert main(["collect", "--teacher", f"lerobot:{act_dir}", "--episodes", "1",
+                 "--out", str(out)]) == 0
+    assert read_metadata(out)["episodes"][0]["teacher"] == "lerobot:act"
+
+
+def test_lerobot_teacher_errors(act_dir, tmp_path):
+    with pytest.raises(ValueError, match="no config.json"):
+        make_teacher(f"lerobot:{tmp_path}")
+    with pytest.raises(ValueError, match="bad key mapping"):
+        make_teacher(f"lerobot:{act_dir}#observation.state")
+    teacher = make_teacher(f"lerobot:{act_dir}#observation.state=nope")
+    with pytest.raises(PolicyError, match="'lerobot:act' raised at step 0.*map it"):
+        run_episode(RGBStackingEnv(object_set="cubes"), teacher, seed=0, task=StackTask())
