@@ -126,6 +126,22 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("file", type=Path, help="HDF5 file")
     im.add_argument("--out", type=Path, required=True, help="output dataset directory")
     im.add_argument("--videos", action="store_true", help="store cameras as video")
+
+    tr = sub.add_parser("train", help="behaviour-clone a student on a LeRobot dataset")
+    tr.add_argument("--dataset", type=Path, required=True, help="training dataset directory")
+    tr.add_argument("--arch", choices=("executor", "monolithic"), default="executor")
+    tr.add_argument("--out", type=Path, required=True, help="run directory")
+    tr.add_argument("--steps", type=_positive, default=3000, help="optimiser steps")
+    tr.add_argument("--batch-size", type=_positive, default=256)
+    tr.add_argument("--lr", type=float, default=1e-3)
+    tr.add_argument("--eval-every", type=int, default=1000, help="steps between rollouts")
+    tr.add_argument("--eval-episodes", type=_positive, default=10, help="episodes per set")
+    tr.add_argument("--eval-sets", type=_sets, default=(), help="sets to evaluate on")
+    tr.add_argument("--dagger-rounds", type=int, default=0, help="DAgger rounds after BC")
+    tr.add_argument("--dagger-episodes", type=_positive, default=10)
+    tr.add_argument("--dagger-steps", type=_positive, default=1000)
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--resume", action="store_true", help="continue from RUN/last")
     return parser
 
 
@@ -195,6 +211,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"dataset: {render_dataset(RenderConfig(
                 input=str(args.input), out=str(args.out), representation=args.representation,
                 backend=args.backend, task=args.task or "", owlvit_model=args.owlvit_model))}")
+            return 0
+        if args.command == "train":
+            from de_distill.distill.bc import TrainConfig, train
+
+            run = train(TrainConfig(
+                dataset=str(args.dataset), out=str(args.out), arch=args.arch, steps=args.steps,
+                batch_size=args.batch_size, lr=args.lr, eval_every=args.eval_every,
+                eval_episodes=args.eval_episodes, eval_sets=args.eval_sets,
+                dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
+                dagger_steps=args.dagger_steps, seed=args.seed, resume=args.resume))
+            print(f"run: {run} (best policy in {run / 'best'})")
             return 0
         if args.command == "publish":
             from de_distill.datasets.publish import publish

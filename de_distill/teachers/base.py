@@ -52,6 +52,13 @@ def register_teacher(name: str) -> Callable[[Callable[..., Teacher]], Callable[.
 
 ENTRY_POINT_GROUP = "de_distill.teachers"
 """Python entry-point group under which packages can publish teacher factories."""
+LOADER_GROUP = "de_distill.teacher_loaders"
+"""Entry-point group of ``PREFIX:PATH`` teacher loaders (this package's ``checkpoint``)."""
+
+
+def _entry_point(group: str, name: str):
+    found = [ep for ep in entry_points(group=group) if ep.name == name]
+    return found[0].load() if found else None
 
 
 def _load_plugin(target: str) -> Callable[..., Teacher]:
@@ -67,18 +74,19 @@ def _load_plugin(target: str) -> Callable[..., Teacher]:
         if factory is None:
             raise ValueError(f"plug-in teacher {target!r}: {module_name!r} has no {attr!r}")
         return factory
-    found = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == target]
-    if not found:
+    factory = _entry_point(ENTRY_POINT_GROUP, target)
+    if factory is None:
         raise ValueError(f"no teacher entry point {target!r} in group {ENTRY_POINT_GROUP!r}; "
                          "write plugin:MODULE:FACTORY for a factory in a module")
-    return found[0].load()
+    return factory
 
 
 def make_teacher(spec: str, **kwargs: Any) -> Teacher:
     """Build a teacher: a registered name, ``lerobot:PATH`` or ``plugin:MODULE:FACTORY``."""
     kind, sep, target = spec.partition(":")
-    if sep and kind in LOADERS:
-        return LOADERS[kind](target, **kwargs)
+    loader = LOADERS.get(kind) or (_entry_point(LOADER_GROUP, kind) if sep else None)
+    if sep and loader is not None:
+        return loader(target, **kwargs)
     if sep and kind == "plugin":
         teacher = _load_plugin(target)(**kwargs)
         missing = [m for m in ("reset", "act") if not callable(getattr(teacher, m, None))]
@@ -86,10 +94,11 @@ def make_teacher(spec: str, **kwargs: Any) -> Teacher:
             raise ValueError(f"plug-in teacher {target!r} returned {type(teacher).__name__}, "
                              f"which lacks {', '.join(missing)}()")
         return teacher
-    factory = TEACHERS.get(spec)
+    factory = TEACHERS.get(spec) or _entry_point(ENTRY_POINT_GROUP, spec)
     if factory is None:
-        raise ValueError(f"unknown teacher {spec!r}; choose from {', '.join(sorted(TEACHERS))}, "
-                         f"{', '.join(f'{k}:PATH' for k in LOADERS)}, plugin:MODULE:FACTORY")
+        names = sorted({*TEACHERS, *(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))})
+        raise ValueError(f"unknown teacher {spec!r}; choose from {', '.join(names)}, "
+                         "lerobot:PATH, checkpoint:PATH, plugin:MODULE:FACTORY")
     return factory(**kwargs)
 
 

@@ -1,0 +1,301 @@
+"""Behaviour cloning of an executor or monolithic student on a LeRobot dataset.
+
+Read top to bottom: load every frame into memory (uint8), then loop: sample a batch, shift
+it a few pixels, step AdamW; every ``eval_every`` steps roll the student out in the
+simulator (closed loop: validation loss does not predict success here) and keep the best.
+DAgger rounds let the student act while the scripted expert labels the states it visits.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+from tqdm import tqdm
+
+from de_distill.datasets.features import ACTION, STATE, camera_key
+from de_distill.datasets.reading import read_episode
+from de_distill.datasets.recording import read_metadata
+from de_distill.datasets.render import open_dataset
+from de_distill.distill.configuration_executor import ExecutorConfig
+from de_distill.distill.configuration_monolithic import MonolithicConfig
+from de_distill.distill.modeling_executor import ExecutorPolicy
+from de_distill.distill.modeling_monolithic import MonolithicPolicy
+from de_distill.distill.policy_teacher import StudentTeacher
+from de_distill.eval.rollout import run_episode
+from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.task import StackTask
+from de_distill.teachers import make_teacher
+
+ARCHS = {"executor": (ExecutorConfig, ExecutorPolicy), "monolithic": (MonolithicConfig,
+                                                                     MonolithicPolicy)}
+
+
+@dataclass
+class TrainConfig:
+    """Every hyper-parameter of a behaviour-cloning run."""
+
+    dataset: str
+    """LeRobot dataset directory (rendered views for ``executor``, RGB for ``monolithic``)."""
+    out: str
+    """Run directory: ``best/``, ``last/``, ``tb/``, ``train_config.json``."""
+    arch: str = "executor"
+    """``executor`` (dispatcher views) or ``monolithic`` (raw RGB)."""
+    steps: int = 3000
+    """Optimiser steps."""
+    batch_size: int = 256
+    """Samples per step."""
+    lr: float = 1e-3
+    """AdamW learning rate (cosine-decayed to 10%)."""
+    weight_decay: float = 1e-4
+    """AdamW weight decay."""
+    shift: int = 3
+    """Random-shift augmentation: each sample moves by up to this many pixels."""
+    eval_every: int = 1000
+    """Steps between closed-loop evaluations (0: only at the end)."""
+    eval_episodes: int = 10
+    """Episodes per evaluation set."""
+    eval_sets: tuple[str, ...] = ()
+    """Object sets to evaluate on (default: the dataset's)."""
+    backend: str = ""
+    """Dispatcher backend the executor uses in the simulator (default: the dataset's)."""
+    dagger_rounds: int = 0
+    """DAgger rounds after the first ``steps``: student rollouts relabelled by the expert."""
+    dagger_episodes: int = 10
+    """Student episodes per DAgger round."""
+    dagger_steps: int = 1000
+    """Optimiser steps after each DAgger round."""
+    seed: int = 0
+    """Seed of initialisation, sampling and augmentation."""
+    threads: int = 2
+    """Torch intra-op threads."""
+    resume: bool = False
+    """Continue from ``last/``."""
+    channels: tuple[int, ...] = (8, 16, 32)
+    """ResNet block widths."""
+    extra: dict = field(default_factory=dict)
+    """Free-form notes stored with the run."""
+
+
+class FrameCache:
+    """All frames of a dataset in memory: images uint8 (N, cams, 3, H, W), state, action."""
+
+    def __init__(self, dataset, cameras: tuple[str, ...]) -> None:
+        images, states, actions = [], [], []
+        for ep in range(dataset.num_episodes):
+            data = read_episode(dataset, ep)
+            images.append(np.stack([data[camera_key(c)] for c in cameras], axis=1))
+            states.append(data[STATE])
+            actions.append(data[ACTION])
+        self.images = torch.from_numpy(np.concatenate(images)).permute(0, 1, 4, 2, 3).contiguous()
+        self.state = torch.from_numpy(np.concatenate(states)).float()
+        self.action = torch.from_numpy(np.concatenate(actions)).float()
+
+    def add(self, images: np.ndarray, state: np.ndarray, action: np.ndarray) -> None:
+        """Append frames (DAgger): images uint8 (n, cams, H, W, 3)."""
+        self.images = torch.cat([self.images, torch.from_numpy(images).permute(0, 1, 4, 2, 3)])
+        self.state = torch.cat([self.state, torch.from_numpy(state).float()])
+        self.action = torch.cat([self.action, torch.from_numpy(action).float()])
+
+    def __len__(self) -> int:
+        return len(self.action)
+
+
+def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
+    """Shift each sample's views (B, cams, 3, H, W) by up to ``pad`` pixels (zero fill)."""
+    if pad <= 0:
+        return images
+    b, c, ch, h, w = images.shape
+    padded = torch.nn.functional.pad(images.reshape(b, c * ch, h, w), (pad,) * 4)
+    oy = torch.randint(0, 2 * pad + 1, (b,), generator=generator)
+    ox = torch.randint(0, 2 * pad + 1, (b,), generator=generator)
+    rows = (oy[:, None] + torch.arange(h))[:, :, None]
+    cols = (ox[:, None] + torch.arange(w))[:, None, :]
+    out = padded[torch.arange(b)[:, None, None], :, rows, cols]  # (B, H, W, C)
+    return out.permute(0, 3, 1, 2).reshape(b, c, ch, h, w)
+
+
+def _batch(cache: FrameCache, idx: torch.Tensor, cameras, shift: int, gen) -> dict:
+    images = random_shift(cache.images[idx], shift, gen)
+    batch = {camera_key(c): images[:, k] for k, c in enumerate(cameras)}
+    return batch | {STATE: cache.state[idx], ACTION: cache.action[idx]}
+
+
+def evaluate(policy: ExecutorPolicy, sets: tuple[str, ...], task: StackTask, episodes: int,
+             seed: int = 10_000) -> dict[str, float]:
+    """Closed-loop success rate per set (seeds disjoint from collection seeds)."""
+    rates = {}
+    for object_set in sets:
+        env = RGBStackingEnv(object_set=object_set)
+        student = StudentTeacher(policy)
+        student.bind(env)
+        wins = sum(run_episode(env, student, seed=seed + i, task=task).success
+                   for i in range(episodes))
+        rates[object_set] = wins / episodes
+        env.close()
+    return rates
+
+
+def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...],
+                 task: StackTask, episodes: int,
+                 seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Let the student act; the teacher labels every state the student visits."""
+    images, states, actions, wins = [], [], [], 0
+    teacher = make_teacher(teacher_spec)
+    for i in range(episodes):
+        env = RGBStackingEnv(object_set=sets[i % len(sets)])
+        student = StudentTeacher(policy)
+        for agent in (student, teacher):
+            agent.bind(env)
+        obs, _ = env.reset(seed=seed + i, options={"task": task})
+        student.reset(task)
+        teacher.reset(task)
+        for _ in range(env.config.max_steps):
+            views = student.inputs(obs)
+            images.append(np.stack([views[c] for c in policy.config.cameras]))
+            states.append(obs["state"])
+            actions.append(np.asarray(teacher.act(obs), dtype=np.float32))
+            obs, _, terminated, truncated, info = env.step(student.act(obs))
+            if terminated or truncated:
+                break
+        wins += info["success"]
+        env.close()
+    return np.stack(images), np.stack(states), np.stack(actions), wins / episodes
+
+
+def _save(path: Path, policy: ExecutorPolicy, optimizer=None, state: dict | None = None) -> None:
+    """Write a checkpoint directory atomically (beside it, then rename)."""
+    tmp = path.with_name(path.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    policy.save_pretrained(tmp)
+    if optimizer is not None:
+        tensors, meta = {}, {"param_groups": optimizer.state_dict()["param_groups"]}
+        for pid, values in optimizer.state_dict()["state"].items():
+            for key, value in values.items():
+                tensors[f"{pid}.{key}"] = torch.as_tensor(value).clone()
+        save_file(tensors, tmp / "optimizer.safetensors")
+        (tmp / "train_state.json").write_text(json.dumps(meta | (state or {})))
+    old = path.with_name(path.name + ".old")
+    if path.exists():
+        path.replace(old)
+    tmp.replace(path)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _load_optimizer(path: Path, optimizer) -> dict:
+    meta = json.loads((path / "train_state.json").read_text())
+    tensors = load_file(path / "optimizer.safetensors")
+    state: dict = {}
+    for name, value in tensors.items():
+        pid, key = name.split(".", 1)
+        state.setdefault(int(pid), {})[key] = value
+    optimizer.load_state_dict({"state": state, "param_groups": meta.pop("param_groups")})
+    return meta
+
+
+def train(cfg: TrainConfig, progress: bool = True) -> Path:
+    """Run behaviour cloning; returns the run directory (best policy in ``best/``)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    if cfg.arch not in ARCHS:
+        raise ValueError(f"unknown --arch {cfg.arch!r}; choose from {', '.join(ARCHS)}")
+    torch.set_num_threads(cfg.threads)
+    run = Path(cfg.out)
+    if (run / "last").exists() and not cfg.resume:
+        raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
+    dataset = open_dataset(cfg.dataset)
+    meta = read_metadata(Path(cfg.dataset))
+    source = meta.get("source") or meta
+    task = StackTask.parse(source.get("task", "stack red on blue"))
+    representation = meta.get("representation", "rgb")
+    if (cfg.arch == "executor") == (representation == "rgb"):
+        needs = "dispatcher views (de-distill render)" if cfg.arch == "executor" else "raw RGB"
+        raise ValueError(f"--arch {cfg.arch} needs {needs}; {cfg.dataset} holds "
+                         f"{representation!r} images")
+    sets = cfg.eval_sets or tuple(source.get("sets", ("cubes",)))
+    config_cls, policy_cls = ARCHS[cfg.arch]
+    cameras = tuple(c for c in CAMERA_NAMES if camera_key(c) in dataset.meta.features)
+    size = int(dataset.meta.features[camera_key(cameras[0])]["shape"][0])
+    policy_cfg = config_cls(cameras=cameras, image_size=size, channels=tuple(cfg.channels),
+                            trained_task=task.text, optimizer_lr=cfg.lr,
+                            **({"representation": representation,
+                                "backend": cfg.backend or meta.get("backend", "sim")}
+                               if cfg.arch == "executor" else {}))
+    torch.manual_seed(cfg.seed)
+    policy = policy_cls(policy_cfg, dataset_stats=dataset.meta.stats)
+    optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    total_steps = cfg.steps + cfg.dagger_rounds * cfg.dagger_steps
+    schedule = torch.optim.lr_scheduler.LambdaLR(
+        optimizer, lambda s: 0.1 + 0.9 * 0.5 * (1 + np.cos(np.pi * min(s / total_steps, 1.0))))
+    step, best, history = 0, -1.0, []
+    if cfg.resume and (run / "last").exists():
+        policy = policy_cls.from_pretrained(run / "last")
+        optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr,
+                                      weight_decay=cfg.weight_decay)
+        saved = _load_optimizer(run / "last", optimizer)
+        step, best, history = saved["step"], saved["best"], saved["history"]
+        schedule = torch.optim.lr_scheduler.LambdaLR(
+            optimizer, lambda s: 0.1 + 0.9 * 0.5 * (1 + np.cos(np.pi * min(s / total_steps, 1))),
+            last_epoch=step - 1)
+    run.mkdir(parents=True, exist_ok=True)
+    (run / "train_config.json").write_text(json.dumps(asdict(cfg), indent=1))
+    cache = FrameCache(dataset, cameras)
+    tb = SummaryWriter(run / "tb")
+    gen = torch.Generator().manual_seed(cfg.seed + step)
+    bar = tqdm(total=total_steps, initial=step, desc=f"train {cfg.arch}", unit="step",
+               disable=not progress)
+    start = time.time()
+
+    def checkpoint_and_eval() -> None:
+        nonlocal best
+        rates = evaluate(policy, sets, task, cfg.eval_episodes)
+        score = float(np.mean(list(rates.values())))
+        history.append({"step": step, "success": rates, "mean": score})
+        for name, rate in rates.items():
+            tb.add_scalar(f"success/{name}", rate, step)
+        if score > best:
+            best = score
+            _save(run / "best", policy)
+        _save(run / "last", policy, optimizer, {"step": step, "best": best, "history": history})
+        bar.set_postfix(success=f"{score:.0%}", best=f"{best:.0%}")
+
+    dagger_done = max(0, (step - cfg.steps) // cfg.dagger_steps) if step > cfg.steps else 0
+    policy.train()
+    while step < total_steps:
+        if step >= cfg.steps + dagger_done * cfg.dagger_steps and dagger_done < cfg.dagger_rounds:
+            policy.eval()
+            new = dagger_round(policy, source.get("teacher", "scripted"), sets, task,
+                               cfg.dagger_episodes, 20_000 + 1000 * dagger_done)
+            cache.add(*new[:3])
+            tb.add_scalar("dagger/student_success", new[3], step)
+            tb.add_scalar("dagger/frames", len(cache), step)
+            dagger_done += 1
+            policy.train()
+        idx = torch.randint(0, len(cache), (cfg.batch_size,), generator=gen)
+        loss, parts = policy.forward(_batch(cache, idx, cameras, cfg.shift, gen))
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        schedule.step()
+        step += 1
+        bar.update()
+        if step % 50 == 0:
+            tb.add_scalar("loss/total", loss.item(), step)
+            for name, value in parts.items():
+                tb.add_scalar(f"loss/{name}", value, step)
+            tb.add_scalar("speed/samples_per_s", step * cfg.batch_size / (time.time() - start),
+                          step)
+        if (cfg.eval_every and step % cfg.eval_every == 0) or step == total_steps:
+            policy.eval()
+            checkpoint_and_eval()
+            policy.train()
+    bar.close()
+    tb.close()
+    return run

@@ -1,0 +1,87 @@
+"""Configuration of the D/E executor student (a LeRobot ``PreTrainedConfig``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
+from lerobot.optim.optimizers import AdamWConfig
+
+from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.sim.env import STATE_NAMES
+
+
+@PreTrainedConfig.register_subclass("de_executor")
+@dataclass
+class ExecutorConfig(PreTrainedConfig):
+    """The D/E executor: per-camera dispatcher views + proprioception -> 5-D action."""
+
+    cameras: tuple[str, ...] = CAMERA_NAMES
+    """Camera features ``observation.images.<camera>`` the network reads, in order."""
+    image_size: int = 64
+    """Side of the square input images."""
+    state_dim: int = len(STATE_NAMES)
+    """Size of ``observation.state``."""
+    channels: tuple[int, ...] = (8, 16, 32)
+    """Widths of the three ResNet blocks (per camera)."""
+    embedding_dim: int = 8
+    """Embedding size per camera."""
+    hidden_dim: int = 256
+    """Width of the three-layer MLP."""
+    representation: str = "mask+edge"
+    """Dispatcher representation the executor was trained on (``rgb``: no dispatcher)."""
+    backend: str = "sim"
+    """Dispatcher segmentation backend used when the policy acts in the simulator."""
+    trained_task: str = "stack red on blue"
+    """Task of the episodes it was trained on."""
+    optimizer_lr: float = 1e-3
+    """AdamW learning rate (LeRobot optimizer preset)."""
+    optimizer_weight_decay: float = 1e-4
+    """AdamW weight decay."""
+    normalization_mapping: dict[str, NormalizationMode] = field(default_factory=lambda: {
+        "VISUAL": NormalizationMode.IDENTITY, "STATE": NormalizationMode.MEAN_STD,
+        "ACTION": NormalizationMode.IDENTITY})
+    """How LeRobot processors should normalise each feature type (state stats live in the
+    model's buffers, so no processor is needed)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.cameras = tuple(self.cameras)
+        self.channels = tuple(self.channels)
+        if len(self.channels) != 3:
+            raise ValueError("the executor's ResNet has three blocks: give three channels")
+        if self.image_size % 16:
+            raise ValueError(f"image_size must be a multiple of 16, got {self.image_size}")
+        if not self.input_features:
+            self.input_features = {
+                f"observation.images.{c}": PolicyFeature(
+                    FeatureType.VISUAL, (3, self.image_size, self.image_size))
+                for c in self.cameras} | {
+                "observation.state": PolicyFeature(FeatureType.STATE, (self.state_dim,))}
+        if not self.output_features:
+            self.output_features = {"action": PolicyFeature(FeatureType.ACTION, (5,))}
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        return AdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    def validate_features(self) -> None:
+        missing = [f"observation.images.{c}" for c in self.cameras
+                   if f"observation.images.{c}" not in self.input_features]
+        if missing:
+            raise ValueError(f"input features lack {missing}")
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> None:
+        return None
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None

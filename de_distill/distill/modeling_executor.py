@@ -1,0 +1,66 @@
+"""The D/E executor student as a LeRobot ``PreTrainedPolicy``."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from lerobot.policies.pretrained import PreTrainedPolicy
+
+from de_distill.distill.configuration_executor import ExecutorConfig
+from de_distill.distill.trunk import StudentNet
+
+
+class ExecutorPolicy(PreTrainedPolicy):
+    """Behaviour-cloned executor: tanh velocities (MSE) and an open/close grip (BCE).
+
+    Batches follow LeRobot's convention: ``observation.images.<camera>`` float (B, 3, H, W) in
+    [0, 1] (uint8 is accepted too), ``observation.state`` (B, S), ``action`` (B, 5).
+    State normalisation statistics are buffers, saved in ``model.safetensors``.
+    """
+
+    config_class = ExecutorConfig
+    name = "de_executor"
+
+    def __init__(self, config: ExecutorConfig, dataset_stats: dict | None = None, **kwargs):
+        super().__init__(config)
+        self.net = StudentNet(len(config.cameras), config.image_size, config.state_dim,
+                              config.channels, config.embedding_dim, config.hidden_dim)
+        self.register_buffer("state_mean", torch.zeros(config.state_dim))
+        self.register_buffer("state_std", torch.ones(config.state_dim))
+        if dataset_stats and "observation.state" in dataset_stats:
+            self.set_state_stats(dataset_stats["observation.state"]["mean"],
+                                 dataset_stats["observation.state"]["std"])
+
+    def set_state_stats(self, mean, std) -> None:
+        self.state_mean.copy_(torch.as_tensor(mean, dtype=torch.float32).reshape(-1))
+        self.state_std.copy_(torch.as_tensor(std, dtype=torch.float32).reshape(-1).clamp_min(1e-3))
+
+    def _inputs(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        images = []
+        for cam in self.config.cameras:
+            x = batch[f"observation.images.{cam}"]
+            images.append(x.float() / 255.0 if x.dtype == torch.uint8 else x.float())
+        state = (batch["observation.state"].float() - self.state_mean) / self.state_std
+        return torch.stack(images, dim=1), state
+
+    def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
+        velocity, grip_logit = self.net(*self._inputs(batch))
+        action = batch["action"].float()
+        mse = F.mse_loss(velocity, action[:, :4])
+        bce = F.binary_cross_entropy_with_logits(grip_logit, (action[:, 4] > 0).float())
+        return mse + 0.1 * bce, {"mse": mse.item(), "grip_bce": bce.item()}
+
+    @torch.no_grad()
+    def select_action(self, batch: dict, **kwargs) -> torch.Tensor:
+        velocity, grip_logit = self.net(*self._inputs(batch))
+        grip = torch.where(grip_logit > 0, 1.0, -1.0).unsqueeze(1)
+        return torch.cat([velocity, grip], dim=1)
+
+    def predict_action_chunk(self, batch: dict, **kwargs) -> torch.Tensor:
+        return self.select_action(batch).unsqueeze(1)
+
+    def reset(self) -> None:
+        """Stateless between steps."""
+
+    def get_optim_params(self):
+        return self.parameters()

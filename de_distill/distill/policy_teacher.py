@@ -1,0 +1,98 @@
+"""Students (and the shipped pretrained policy) acting as teachers in the simulator."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from de_distill.dispatcher import Dispatcher, make_segmenter
+from de_distill.distill.modeling_executor import ExecutorPolicy
+from de_distill.distill.modeling_monolithic import MonolithicPolicy
+from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.task import StackTask
+from de_distill.teachers.base import Teacher
+
+PRETRAINED_DIR = Path(__file__).resolve().parent.parent / "teachers" / "weights" / \
+    "monolithic_red_on_blue"
+"""The shipped monolithic red-on-blue policy (see its MODEL_CARD.md)."""
+
+
+class StudentTeacher(Teacher):
+    """A trained executor or monolithic policy behind the Teacher interface.
+
+    Executors see the dispatcher's views of the current task (so they do any pair);
+    monolithic policies see raw RGB and ignore the task.
+    """
+
+    def __init__(self, policy: ExecutorPolicy, backend: str | None = None) -> None:
+        self.policy = policy.eval()
+        cfg = policy.config
+        self.name = cfg.type
+        self.trained_task = StackTask.parse(cfg.trained_task)
+        self.backend = backend or cfg.backend
+        self.uses_dispatcher = cfg.representation != "rgb"
+        self._env: RGBStackingEnv | None = None
+        self._dispatcher: Dispatcher | None = None
+
+    def bind(self, env: RGBStackingEnv) -> None:
+        self._env = env.unwrapped
+
+    def reset(self, task: StackTask) -> None:
+        self.policy.reset()
+        if not self.uses_dispatcher:
+            return
+        if self.backend == "sim":
+            if self._env is None:
+                raise RuntimeError("an executor with the sim backend needs bind(env)")
+            segmenter = make_segmenter("sim", scene=self._env.scene)
+        else:
+            segmenter = make_segmenter(self.backend)
+        self._dispatcher = Dispatcher(segmenter, self.policy.config.representation)
+        self._dispatcher.set_task(task.text)
+
+    def inputs(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The policy's per-camera input images: dispatcher views, or raw RGB."""
+        images = {c: observation[c] for c in self.policy.config.cameras}
+        if self.uses_dispatcher:
+            images = self._dispatcher.views(images, observation.get("physics"))
+        return images
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        cams = self.policy.config.cameras
+        images = self.inputs(observation)
+        batch = {f"observation.images.{c}": torch.from_numpy(
+            np.ascontiguousarray(images[c].transpose(2, 0, 1)))[None] for c in cams}
+        batch["observation.state"] = torch.from_numpy(observation["state"])[None]
+        return self.policy.select_action(batch)[0].numpy()
+
+
+def load_policy(path: str | Path) -> ExecutorPolicy:
+    """Load an executor or monolithic checkpoint directory (config.json + model.safetensors)."""
+    from lerobot.configs.policies import PreTrainedConfig
+
+    root = Path(path)
+    if not (root / "config.json").is_file() or not (root / "model.safetensors").is_file():
+        raise ValueError(f"{root} is not a de-distill checkpoint (config.json and "
+                         "model.safetensors); give a RUN/best or RUN/last directory")
+    kind = PreTrainedConfig.from_pretrained(root).type
+    classes = {"de_executor": ExecutorPolicy, "de_monolithic": MonolithicPolicy}
+    if kind not in classes:
+        raise ValueError(f"{root} holds a {kind!r} policy; use lerobot:{root} for LeRobot "
+                         "policies")
+    return classes[kind].from_pretrained(root)
+
+
+def load_checkpoint(target: str, **kwargs) -> StudentTeacher:
+    """``checkpoint:PATH[#backend]`` teacher."""
+    path, _, backend = target.partition("#")
+    return StudentTeacher(load_policy(path), backend or None)
+
+
+def pretrained_teacher() -> StudentTeacher:
+    """The shipped monolithic policy that only knows "stack red on blue"."""
+    if not (PRETRAINED_DIR / "model.safetensors").is_file():
+        raise ValueError(f"the pretrained teacher's weights are missing from {PRETRAINED_DIR}; "
+                         "reinstall de-distill or train one (see bench/pretrain_teacher.py)")
+    return StudentTeacher(load_policy(PRETRAINED_DIR))

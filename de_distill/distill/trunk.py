@@ -1,0 +1,61 @@
+"""The student network: a three-block ResNet per camera -> 8-D each, + proprio, MLP -> action.
+
+One ResNet is shared by the cameras and run on all views as one batch (grouped convolutions
+with a weight set per camera were 4x slower on CPU); the embeddings are concatenated in camera
+order, so each camera keeps its own slot in the MLP's input. Widths (8, 16, 32) keep the first
+block's activations small: (16, 32, 32) trained at a third of the speed.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class _ResBlock(nn.Module):
+    """Residual block at constant width, then a strided downsampling convolution."""
+
+    def __init__(self, c_in: int, c_out: int) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(c_in, c_in, 3, padding=1)
+        self.conv2 = nn.Conv2d(c_in, c_in, 3, padding=1)
+        self.down = nn.Conv2d(c_in, c_out, 3, stride=2, padding=1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = self.conv2(torch.relu(self.conv1(torch.relu(x))))
+        return torch.relu(self.down(x + y))
+
+
+class StudentNet(nn.Module):
+    """Images (B, cameras, 3, H, W) in [0, 1] and state (B, S) -> (B, 4) velocities in [-1, 1]
+    and (B,) grip logits."""
+
+    def __init__(self, cameras: int, image_size: int, state_dim: int, channels: tuple[int, ...],
+                 embedding_dim: int, hidden_dim: int) -> None:
+        super().__init__()
+        self.cameras = cameras
+        self.stem = nn.Conv2d(3, channels[0], 3, stride=2, padding=1)
+        blocks, c = [], channels[0]
+        for c_next in channels:
+            blocks.append(_ResBlock(c, c_next))
+            c = c_next
+        self.blocks = nn.Sequential(*blocks)
+        side = image_size // 2 ** (1 + len(channels))
+        self.project = nn.Linear(c * side * side, embedding_dim)
+        self.mlp = nn.Sequential(
+            nn.Linear(embedding_dim * cameras + state_dim, hidden_dim), nn.ReLU(inplace=True),
+            nn.Linear(hidden_dim, hidden_dim), nn.ReLU(inplace=True),
+            nn.Linear(hidden_dim, 5),
+        )
+
+    def embed(self, images: torch.Tensor) -> torch.Tensor:
+        """Per-camera embeddings concatenated: (B, cameras * embedding_dim)."""
+        b = images.shape[0]
+        x = images.flatten(0, 1)
+        x = self.blocks(torch.relu(self.stem(x)))
+        return self.project(x.flatten(1)).reshape(b, -1)
+
+    def forward(self, images: torch.Tensor,
+                state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        out = self.mlp(torch.cat([self.embed(images), state], dim=1))
+        return torch.tanh(out[:, :4]), out[:, 4]

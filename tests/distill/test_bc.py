@@ -1,0 +1,89 @@
+import json
+
+import pytest
+import torch
+
+from de_distill.cli import main
+from de_distill.datasets.collect import CollectConfig, collect
+from de_distill.datasets.render import RenderConfig, render_dataset
+from de_distill.distill.bc import TrainConfig, random_shift, train
+from de_distill.distill.policy_teacher import load_policy
+
+
+@pytest.fixture(scope="module")
+def views(tmp_path_factory):
+    root = tmp_path_factory.mktemp("bc")
+    rgb = collect(CollectConfig(out=str(root / "rgb"), episodes=2, use_videos=False),
+                  progress=False)
+    return rgb, render_dataset(RenderConfig(input=str(rgb), out=str(root / "views")),
+                               progress=False)
+
+
+def _history(run):
+    return json.loads((run / "last" / "train_state.json").read_text())
+
+
+def test_random_shift_moves_content_without_changing_it():
+    images = torch.zeros(2, 1, 3, 16, 16, dtype=torch.uint8)
+    images[:, :, :, 6:9, 6:9] = 255
+    shifted = random_shift(images, 3, torch.Generator().manual_seed(0))
+    assert shifted.shape == images.shape
+    assert (shifted == 255).sum() == (images == 255).sum()  # a 3x3 block 3 px inside survives
+    assert random_shift(images, 0, torch.Generator()).equal(images)
+
+
+def test_bc_lowers_the_loss_and_resumes(views, tmp_path):
+    rgb, rendered = views
+    run = tmp_path / "run"
+    cfg = TrainConfig(dataset=str(rendered), out=str(run), steps=60, batch_size=32,
+                      eval_every=30, eval_episodes=1, lr=3e-3)
+    train(cfg, progress=False)
+    first = _history(run)
+    assert first["step"] == 60 and len(first["history"]) == 2
+    assert (run / "best" / "model.safetensors").exists() and list((run / "tb").iterdir())
+    with pytest.raises(FileExistsError):
+        train(cfg, progress=False)
+    # Loss on the training data drops well below the untrained network's.
+    policy = load_policy(run / "last")
+    from de_distill.datasets.render import open_dataset
+    from de_distill.distill.bc import FrameCache, _batch
+
+    cache = FrameCache(open_dataset(rendered), policy.config.cameras)
+    batch = _batch(cache, torch.arange(len(cache)), policy.config.cameras, 0, None)
+    fresh = type(policy)(policy.config, dataset_stats=open_dataset(rendered).meta.stats)
+    with torch.no_grad():
+        assert policy.forward(batch)[0] < 0.7 * fresh.forward(batch)[0]
+    # Resume continues from the last checkpoint to the new step count.
+    cfg.steps, cfg.resume = 90, True
+    train(cfg, progress=False)
+    assert _history(run)["step"] == 90 and len(_history(run)["history"]) == 3
+
+
+def test_dagger_grows_the_dataset(views, tmp_path):
+    rgb, rendered = views
+    run = tmp_path / "dagger"
+    train(TrainConfig(dataset=str(rendered), out=str(run), steps=20, batch_size=16,
+                      eval_every=0, eval_episodes=1, dagger_rounds=1, dagger_episodes=1,
+                      dagger_steps=10), progress=False)
+    events = {}
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(run / "tb"))
+    acc.Reload()
+    for scalar in acc.Tags()["scalars"]:
+        events[scalar] = [e.value for e in acc.Scalars(scalar)]
+    total = sum(json.loads((rendered / "meta" / "de_distill.json").read_text())["episodes"][i]
+                ["length"] for i in range(2))
+    assert events["dagger/frames"][0] > total
+    assert _history(run)["step"] == 30
+
+
+def test_train_bad_inputs(views, tmp_path, capsys):
+    rgb, rendered = views
+    assert main(["train", "--dataset", str(rgb), "--arch", "executor",
+                 "--out", str(tmp_path / "r")]) == 2
+    assert "needs dispatcher views" in capsys.readouterr().err
+    assert main(["train", "--dataset", str(rendered), "--arch", "monolithic",
+                 "--out", str(tmp_path / "r")]) == 2
+    assert "needs raw RGB" in capsys.readouterr().err
+    assert main(["train", "--dataset", str(tmp_path / "none"), "--out", str(tmp_path / "r")]) == 2

@@ -1,0 +1,61 @@
+import numpy as np
+import pytest
+import torch
+
+from de_distill.distill import ExecutorConfig, ExecutorPolicy, MonolithicConfig, MonolithicPolicy
+from de_distill.distill.policy_teacher import StudentTeacher, load_policy
+from de_distill.eval.rollout import run_episode
+from de_distill.sim import RGBStackingEnv, StackTask
+from de_distill.teachers import make_teacher
+
+
+def _batch(b=4, size=64):
+    cams = ExecutorConfig().cameras
+    batch = {f"observation.images.{c}": torch.rand(b, 3, size, size) for c in cams}
+    return batch | {"observation.state": torch.randn(b, 8), "action": torch.rand(b, 5) * 2 - 1}
+
+
+@pytest.mark.parametrize("policy_cls,config_cls", [(ExecutorPolicy, ExecutorConfig),
+                                                   (MonolithicPolicy, MonolithicConfig)])
+def test_forward_shapes_and_action_range(policy_cls, config_cls):
+    policy = policy_cls(config_cls())
+    loss, parts = policy.forward(_batch())
+    assert loss.shape == () and set(parts) == {"mse", "grip_bce"}
+    action = policy.select_action(_batch(6))
+    assert action.shape == (6, 5)
+    assert torch.all(action[:, :4].abs() <= 1) and set(action[:, 4].tolist()) <= {-1.0, 1.0}
+    embeddings = policy.net.embed(torch.rand(2, 3, 3, 64, 64))
+    assert embeddings.shape == (2, 3 * 8)  # an 8-D embedding per camera
+
+
+def test_save_and_from_pretrained_round_trip(tmp_path):
+    policy = ExecutorPolicy(ExecutorConfig(trained_task="stack red on blue"), dataset_stats={
+        "observation.state": {"mean": np.arange(8.0), "std": np.full(8, 2.0)}})
+    policy.save_pretrained(tmp_path / "ckpt")
+    assert {p.name for p in (tmp_path / "ckpt").iterdir()} == {"config.json", "model.safetensors"}
+    again = load_policy(tmp_path / "ckpt")
+    assert isinstance(again, ExecutorPolicy) and again.config.representation == "mask+edge"
+    batch = _batch()
+    torch.testing.assert_close(policy.select_action(batch), again.select_action(batch))
+    torch.testing.assert_close(again.state_mean, torch.arange(8.0))
+    mono = MonolithicPolicy(MonolithicConfig())
+    mono.save_pretrained(tmp_path / "mono")
+    assert isinstance(load_policy(tmp_path / "mono"), MonolithicPolicy)
+    with pytest.raises(ValueError, match="not a de-distill checkpoint"):
+        load_policy(tmp_path)
+
+
+def test_checkpoint_teacher_acts_on_every_pair(tmp_path):
+    ExecutorPolicy(ExecutorConfig()).save_pretrained(tmp_path / "ckpt")
+    teacher = make_teacher(f"checkpoint:{tmp_path / 'ckpt'}")
+    assert isinstance(teacher, StudentTeacher) and teacher.name == "de_executor"
+    env = RGBStackingEnv(object_set="cubes")
+    teacher.bind(env)
+    for pair in ("red-on-blue", "green-on-red"):
+        result = run_episode(env, teacher, seed=0, task=StackTask.parse(pair))
+        assert 0 < result.steps <= 400
+    obs, _ = env.reset(seed=0, options={"task": "green-on-red"})
+    teacher.reset(StackTask("green", "red"))
+    views = teacher.inputs(obs)
+    labels = env.scene.segmentation()
+    np.testing.assert_array_equal(views["front_left"][..., 0] > 0, labels["front_left"] == 2)
