@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from de_distill.dispatcher.programs import PROGRAMS
 from de_distill.dispatcher.representations import REPRESENTATIONS
+from de_distill.sim.env import CONDITIONS
 from de_distill.sim.objects import OBJECT_SETS, MissingMeshesError, check_object_set
 from de_distill.sim.task import ALL_PAIRS, StackTask
 
@@ -76,12 +77,23 @@ def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="de-distill", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="run the embedded default and print its success table")
-    _add_sweep_flags(demo, "cubes,set1,set2,set3,set4,set5", "red-on-blue", 10)
-    demo.set_defaults(out=Path("outputs/demo"))
-    ev = sub.add_parser("eval", help="success of a policy over object sets and colour pairs")
-    ev.add_argument("--policy", default="scripted", help="teacher spec, e.g. 'scripted'")
+    demo = sub.add_parser("demo", help="the whole hindsight transfer on a small default")
+    demo.add_argument("--out", type=Path, default=Path("outputs/demo"), help="report directory")
+    demo.add_argument("--teacher", default="pretrained", help="teacher spec")
+    demo.add_argument("--episodes", type=_positive, default=40, help="teacher episodes")
+    demo.add_argument("--steps", type=_positive, default=2000, help="executor BC steps")
+    demo.add_argument("--eval-episodes", type=_positive, default=10, help="episodes per cell")
+
+    ev = sub.add_parser("eval", help="success of policies over object sets and colour pairs")
+    ev.add_argument("--policy", action="append", default=None,
+                    help="teacher spec (repeatable): scripted, pretrained, checkpoint:PATH, "
+                         "lerobot:PATH, plugin:MODULE:FACTORY")
     _add_sweep_flags(ev, "cubes", "all", 10)
+    ev.add_argument("--condition", choices=CONDITIONS, default="none",
+                    help="scene variation of the robustness study")
+    ev.add_argument("--program", choices=tuple(PROGRAMS), default="",
+                    help="evaluate a dispatcher program instead of single pairs")
+    ev.add_argument("--videos", type=int, default=1, help="rollout videos per policy")
 
     co = sub.add_parser("collect", help="record a teacher's episodes as a LeRobot dataset")
     co.add_argument("--teacher", default="scripted",
@@ -145,39 +157,37 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _evaluate(args: argparse.Namespace, policy: str) -> int:
-    from de_distill.eval.report import markdown_table
-    from de_distill.eval.sweep import SweepConfig, run_sweep
+def _evaluate(args: argparse.Namespace) -> int:
+    from de_distill.eval.report import comparison_plot, heatmaps, markdown_table, write_results
+    from de_distill.eval.sweep import SweepConfig, make_env, run_sweep
+    from de_distill.eval.video import rollout_video
+    from de_distill.teachers import make_teacher
 
-    cfg = SweepConfig(policy=policy, sets=args.sets, pairs=args.pairs, episodes=args.episodes,
-                      seed=args.seed, workers=args.workers)
+    out = args.out or Path("outputs/eval")
+    cfg = SweepConfig(policies=tuple(args.policy or ["scripted"]), sets=args.sets,
+                      pairs=args.pairs, episodes=args.episodes, seed=args.seed,
+                      workers=args.workers, condition=args.condition, program=args.program,
+                      out=str(out))
     start = time.time()
     results = run_sweep(cfg)
-    table = markdown_table(results)
-    print(f"\n{policy}: success per set and pair ({args.episodes} episodes per cell, "
-          f"{time.time() - start:.0f} s)\n{table}")
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        tmp = args.out / "results.json.partial"
-        tmp.write_text(json.dumps([c.to_dict() for c in results], indent=2))
-        tmp.replace(args.out / "results.json")
-        (args.out / "table.md").write_text(table + "\n")
+    write_results(out, results)
+    heatmaps(out, results)
+    comparison_plot(out, results)
+    if not args.program and args.videos > 0:
+        for policy_spec in cfg.policies:
+            env = make_env(cfg, cfg.sets[0])
+            policy = make_teacher(policy_spec)
+            policy.bind(env)
+            for pair in cfg.columns[: args.videos]:
+                rollout_video(out / "videos" / f"{_slug(policy_spec)}_{pair}.mp4", env, policy,
+                              StackTask.parse(pair), seed=cfg.seed)
+    print(f"\nsuccess per set and pair ({args.episodes} episodes per cell, "
+          f"{time.time() - start:.0f} s; results in {out})\n{markdown_table(results)}")
     return 0
 
 
-def _demo_video(out: Path) -> Path:
-    from de_distill.eval.rollout import run_episode
-    from de_distill.eval.video import write_mp4
-    from de_distill.sim.env import RGBStackingEnv
-    from de_distill.teachers import make_teacher
-
-    env = RGBStackingEnv(object_set="set1", image_size=128)
-    expert = make_teacher("scripted")
-    expert.bind(env)
-    frames: list = []
-    run_episode(env, expert, seed=0, task=StackTask("red", "blue"), frames=frames)
-    env.close()
-    return write_mp4(out / "scripted_set1_red-on-blue.mp4", frames)
+def _slug(text: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in text)[-60:]
 
 
 def _collect(args: argparse.Namespace) -> int:
@@ -200,9 +210,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "demo":
-            code = _evaluate(args, "scripted")
-            print(f"video: {_demo_video(args.out)}")
-            return code
+            from de_distill.eval.demo import DemoConfig, run_demo
+
+            table = run_demo(DemoConfig(out=str(args.out), teacher=args.teacher,
+                                        episodes=args.episodes, steps=args.steps,
+                                        eval_episodes=args.eval_episodes))
+            print(f"\n{table}\nreport: {args.out / 'report.md'}")
+            return 0
         if args.command == "collect":
             return _collect(args)
         if args.command == "render":
@@ -240,7 +254,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             print(f"dataset: {import_hdf5(args.file, args.out, use_videos=args.videos)}")
             return 0
-        return _evaluate(args, args.policy)
+        return _evaluate(args)
     except (MissingMeshesError, ValueError, FileExistsError, FileNotFoundError) as exc:
         print(f"de-distill {args.command}: error: {exc}", file=sys.stderr)
         return 2

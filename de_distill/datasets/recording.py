@@ -32,7 +32,8 @@ class DatasetWriter:
         from lerobot.configs.video import RGBEncoderConfig
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-        av.logging.set_level(av.logging.ERROR)  # the encoder's per-file statistics
+        # Silence libx264's per-file statistics (LeRobot restores the default callback).
+        av.logging.set_libav_level(av.logging.ERROR)
 
         if vcodec not in VIDEO_CODECS:
             raise ValueError(

@@ -1,20 +1,115 @@
-"""Tables of sweep results."""
+"""Reports of sweep results: markdown tables, CSV/JSON, heatmaps and a comparison plot."""
 
 from __future__ import annotations
 
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
 from de_distill.eval.sweep import CellResult
+from de_distill.sim.objects import COLOURS
 
 
 def markdown_table(results: list[CellResult]) -> str:
-    """One row per object set, one column per pair: ``rate% (successes/episodes)``."""
-    sets = list(dict.fromkeys(c.object_set for c in results))
+    """One row per (policy, set), one column per pair: ``rate% (successes/episodes)``."""
     pairs = list(dict.fromkeys(c.pair for c in results))
-    cell = {(c.object_set, c.pair): c for c in results}
-    lines = ["| set | " + " | ".join(pairs) + " |", "|---" * (len(pairs) + 1) + "|"]
-    for s in sets:
-        row = []
-        for p in pairs:
-            c = cell.get((s, p))
-            row.append("" if c is None else f"{c.rate:.0%} ({c.successes}/{c.episodes})")
-        lines.append(f"| {s} | " + " | ".join(row) + " |")
+    rows = list(dict.fromkeys((c.policy, c.object_set) for c in results))
+    cell = {(c.policy, c.object_set, c.pair): c for c in results}
+    multi = len({p for p, _ in rows}) > 1
+    head = ["policy", "set"] if multi else ["set"]
+    lines = ["| " + " | ".join(head + pairs) + " |", "|---" * (len(head) + len(pairs)) + "|"]
+    for policy, object_set in rows:
+        values = []
+        for pair in pairs:
+            c = cell.get((policy, object_set, pair))
+            values.append("" if c is None else f"{c.rate:.0%} ({c.successes}/{c.episodes})")
+        label = [policy, object_set] if multi else [object_set]
+        lines.append("| " + " | ".join(label + values) + " |")
     return "\n".join(lines)
+
+
+def write_results(out: Path, results: list[CellResult]) -> None:
+    """``results.json`` and ``results.csv`` (each written aside, then renamed)."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [c.to_dict() for c in results]
+    tmp = out / "results.json.partial"
+    tmp.write_text(json.dumps(rows, indent=1))
+    tmp.replace(out / "results.json")
+    tmp = out / "results.csv.partial"
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    tmp.replace(out / "results.csv")
+    (out / "table.md").write_text(markdown_table(results) + "\n")
+
+
+def _slug(policy: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in policy)[-60:]
+
+
+def heatmaps(out: Path, results: list[CellResult]) -> list[Path]:
+    """Per policy, top colour x bottom colour success, one panel per set."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    for policy in dict.fromkeys(c.policy for c in results):
+        mine = [c for c in results if c.policy == policy and "-on-" in c.pair]
+        sets = list(dict.fromkeys(c.object_set for c in mine))
+        if not sets:
+            continue
+        fig, axes = plt.subplots(1, len(sets), figsize=(2.6 * len(sets), 2.8), squeeze=False)
+        for ax, object_set in zip(axes[0], sets, strict=True):
+            grid = np.full((3, 3), np.nan)
+            for c in mine:
+                if c.object_set == object_set:
+                    top, bottom = c.pair.split("-on-")
+                    grid[COLOURS.index(top), COLOURS.index(bottom)] = c.rate
+            ax.imshow(grid, vmin=0, vmax=1, cmap="viridis")
+            for (i, j), v in np.ndenumerate(grid):
+                if not np.isnan(v):
+                    ax.text(j, i, f"{v:.0%}", ha="center", va="center",
+                            color="white" if v < 0.6 else "black", fontsize=8)
+            ax.set_xticks(range(3), COLOURS, fontsize=7)
+            ax.set_yticks(range(3), COLOURS, fontsize=7)
+            ax.set_title(object_set, fontsize=9)
+            ax.set_xlabel("bottom", fontsize=7)
+            ax.set_ylabel("top", fontsize=7)
+        fig.suptitle(policy, fontsize=9)
+        fig.tight_layout()
+        path = out / f"heatmap_{_slug(policy)}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def comparison_plot(out: Path, results: list[CellResult]) -> Path:
+    """Mean success per set for each policy, side by side."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    policies = list(dict.fromkeys(c.policy for c in results))
+    sets = list(dict.fromkeys(c.object_set for c in results))
+    fig, ax = plt.subplots(figsize=(1.2 + 1.1 * len(sets), 3))
+    width = 0.8 / len(policies)
+    for k, policy in enumerate(policies):
+        means = [np.mean([c.rate for c in results if c.policy == policy and c.object_set == s])
+                 for s in sets]
+        ax.bar(np.arange(len(sets)) + k * width, means, width, label=policy)
+    ax.set_xticks(np.arange(len(sets)) + 0.4 - width / 2, sets)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("success (mean over pairs)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = out / "comparison.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

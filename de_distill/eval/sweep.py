@@ -1,53 +1,85 @@
-"""Success sweeps of a policy over object sets and colour pairs."""
+"""Success sweeps of policies over object sets and colour pairs (or dispatcher programs).
+
+Every cell (policy, set, pair) runs episodes with seeds ``seed + i`` — the same initial
+states for every policy — and is cached atomically under ``out/cells/`` so that an
+interrupted sweep resumes without recomputing finished cells.
+"""
 
 from __future__ import annotations
 
+import json
 import multiprocessing as mp
+import re
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 from tqdm import tqdm
 
-from de_distill.eval.rollout import EpisodeResult, run_episode
+from de_distill.dispatcher.programs import PROGRAMS, make_program
+from de_distill.eval.programs import run_program
+from de_distill.eval.rollout import run_episode
 from de_distill.eval.stats import wilson_interval
-from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.env import CONDITIONS, RGBStackingEnv
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
+
+PROGRAM_OBJECTS = {"two-towers": ("red", "blue", "green", "magenta"),
+                   "triple-stack": ("red", "blue", "green")}
+"""Objects each program is run with (two towers needs the four-objects scene)."""
+PROGRAM_STEPS = 300
+"""Time limit per executor call in program episodes."""
 
 
 @dataclass
 class SweepConfig:
     """What to evaluate and how."""
 
-    policy: str = "scripted"
-    """Teacher spec of the policy under test."""
+    policies: tuple[str, ...] = ("scripted",)
+    """Teacher specs of the policies under test."""
     sets: tuple[str, ...] = ("cubes",)
     """Object sets."""
     pairs: tuple[str, ...] = ("red-on-blue",)
-    """Colour pairs as ``TOP-on-BOTTOM``."""
+    """Colour pairs as ``TOP-on-BOTTOM`` (ignored when ``program`` is set)."""
     episodes: int = 10
-    """Episodes per (set, pair) cell."""
+    """Episodes per cell."""
     seed: int = 0
-    """Episode ``i`` of every cell uses seed ``seed + i``: the same scenes for every policy."""
+    """Episode ``i`` of every cell uses seed ``seed + i``."""
     workers: int = 1
     """Processes running cells in parallel."""
-    render_images: bool = False
-    """Render camera images (needed by image-based policies)."""
+    condition: str = "none"
+    """Scene variation (robustness study)."""
+    program: str = ""
+    """Dispatcher program (``two-towers``, ``triple-stack``) instead of single pairs."""
+    out: str = ""
+    """Directory caching finished cells (empty: no caching)."""
 
     def validate(self) -> None:
         """Fail on bad input before any process starts."""
+        if self.condition not in CONDITIONS:
+            raise ValueError(f"unknown condition {self.condition!r}; choose from "
+                             f"{', '.join(CONDITIONS)}")
+        if self.program and self.program not in PROGRAMS:
+            raise ValueError(f"unknown program {self.program!r}; choose from "
+                             f"{', '.join(PROGRAMS)}")
         for pair in self.pairs:
             StackTask.parse(pair)
         for name in self.sets:
             check_object_set(name)
-        make_teacher(self.policy)
+        for policy in self.policies:
+            make_teacher(policy)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return (self.program,) if self.program else tuple(StackTask.parse(p).name
+                                                          for p in self.pairs)
 
 
 @dataclass
 class CellResult:
-    """Aggregated outcome of one (set, pair) cell."""
+    """Aggregated outcome of one (policy, set, pair) cell."""
 
     policy: str
     object_set: str
@@ -56,6 +88,7 @@ class CellResult:
     episodes: int
     mean_return: float
     mean_steps: float
+    condition: str = "none"
     rate: float = field(init=False)
     ci_low: float = field(init=False)
     ci_high: float = field(init=False)
@@ -67,49 +100,106 @@ class CellResult:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    @classmethod
+    def from_dict(cls, d: dict) -> CellResult:
+        return cls(**{k: v for k, v in d.items() if k not in ("rate", "ci_low", "ci_high")})
 
-def _run_cell(cfg: SweepConfig, object_set: str, pair: str) -> CellResult:
-    env = RGBStackingEnv(object_set=object_set, render_images=cfg.render_images)
-    policy = make_teacher(cfg.policy)
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)[-80:]
+
+
+def cell_path(out: Path, policy: str, object_set: str, pair: str) -> Path:
+    return out / "cells" / f"{_slug(policy)}__{object_set}__{pair}.json"
+
+
+def make_env(cfg: SweepConfig, object_set: str, render_images: bool = True) -> RGBStackingEnv:
+    """The environment of a cell (privileged policies need no images)."""
+    condition = "four-objects" if cfg.program == "two-towers" else cfg.condition
+    if cfg.program:
+        return RGBStackingEnv(object_set=object_set, condition=condition,
+                              render_images=render_images, terminate_on_success=False,
+                              max_steps=PROGRAM_STEPS * 2)
+    return RGBStackingEnv(object_set=object_set, condition=condition,
+                          render_images=render_images)
+
+
+def run_cell(cfg: SweepConfig, policy_spec: str, object_set: str, pair: str) -> CellResult:
+    """All episodes of one cell (runs in a worker process when ``workers > 1``)."""
+    env = make_env(cfg, object_set, render_images=policy_spec != "scripted")
+    policy = make_teacher(policy_spec)
     policy.bind(env)
-    task = StackTask.parse(pair)
-    results: list[EpisodeResult] = [
-        run_episode(env, policy, seed=cfg.seed + i, task=task) for i in range(cfg.episodes)
-    ]
+    successes, returns, steps = 0, 0.0, 0
+    for i in range(cfg.episodes):
+        if cfg.program:
+            program = make_program(cfg.program, PROGRAM_OBJECTS[cfg.program])
+            r = run_program(env, policy, program, seed=cfg.seed + i, switch="time",
+                            time_limit=PROGRAM_STEPS)
+            successes += r.success
+            steps += r.steps
+        else:
+            r = run_episode(env, policy, seed=cfg.seed + i, task=StackTask.parse(pair))
+            successes += r.success
+            returns += r.episode_return
+            steps += r.steps
     env.close()
-    n = len(results)
-    return CellResult(
-        policy=cfg.policy, object_set=object_set, pair=task.name,
-        successes=sum(r.success for r in results), episodes=n,
-        mean_return=sum(r.episode_return for r in results) / n,
-        mean_steps=sum(r.steps for r in results) / n,
-    )
+    n = cfg.episodes
+    return CellResult(policy=policy_spec, object_set=object_set, pair=pair, successes=successes,
+                      episodes=n, mean_return=returns / n, mean_steps=steps / n,
+                      condition=cfg.condition)
+
+
+def _store(out: Path, cell: CellResult) -> None:
+    path = cell_path(out, cell.policy, cell.object_set, cell.pair)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".partial")
+    tmp.write_text(json.dumps(cell.to_dict()))
+    tmp.replace(path)
 
 
 def iter_sweep(cfg: SweepConfig) -> Iterator[CellResult]:
-    """Yield one result per cell as cells finish (order is not guaranteed with workers)."""
-    cells = [(s, p) for s in cfg.sets for p in cfg.pairs]
+    """Yield every cell's result: cached ones first, then as computed cells finish."""
     cfg.validate()
+    out = Path(cfg.out) if cfg.out else None
+    todo = []
+    for policy in cfg.policies:
+        for object_set in cfg.sets:
+            for pair in cfg.columns:
+                path = cell_path(out, policy, object_set, pair) if out else None
+                if path is not None and path.is_file():
+                    cached = CellResult.from_dict(json.loads(path.read_text()))
+                    if cached.episodes == cfg.episodes and cached.condition == cfg.condition:
+                        yield cached
+                        continue
+                todo.append((policy, object_set, pair))
     if cfg.workers <= 1:
-        for s, p in cells:
-            yield _run_cell(cfg, s, p)
+        for args in todo:
+            cell = run_cell(cfg, *args)
+            if out:
+                _store(out, cell)
+            yield cell
         return
     with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(_run_cell, cfg, s, p) for s, p in cells]
-        for future in futures:
-            yield future.result()
+        futures = [pool.submit(run_cell, cfg, *args) for args in todo]
+        for future in as_completed(futures):
+            cell = future.result()
+            if out:
+                _store(out, cell)
+            yield cell
 
 
 def run_sweep(cfg: SweepConfig, progress: bool = True) -> list[CellResult]:
-    """All cells of the sweep, with a progress bar showing the running success rate."""
+    """All cells, in a stable order, with a progress bar showing the running success rate."""
     cfg.validate()
     results: list[CellResult] = []
-    bar = tqdm(total=len(cfg.sets) * len(cfg.pairs), desc=f"eval {cfg.policy}", unit="cell",
-               disable=not progress)
+    total = len(cfg.policies) * len(cfg.sets) * len(cfg.columns)
+    bar = tqdm(total=total, desc="eval", unit="cell", disable=not progress)
     for cell in iter_sweep(cfg):
         results.append(cell)
         done = sum(c.episodes for c in results)
         bar.set_postfix(success=f"{sum(c.successes for c in results) / done:.0%}")
         bar.update()
     bar.close()
-    return results
+    order = {(p, s, c): i for i, (p, s, c) in enumerate(
+        (p, s, c) for p in cfg.policies for s in cfg.sets for c in cfg.columns)}
+    return sorted(results, key=lambda c: order[(c.policy, c.object_set, c.pair)])

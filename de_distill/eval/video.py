@@ -1,4 +1,4 @@
-"""MP4 videos of rollouts."""
+"""MP4 videos of rollouts: the RGB view beside what the policy sees."""
 
 from __future__ import annotations
 
@@ -6,6 +6,12 @@ from pathlib import Path
 
 import av
 import numpy as np
+
+from de_distill.eval.rollout import act_checked
+from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.task import StackTask
+from de_distill.teachers.base import Teacher
 
 
 def write_mp4(path: str | Path, frames: list[np.ndarray], fps: int = 20) -> Path:
@@ -26,3 +32,24 @@ def write_mp4(path: str | Path, frames: list[np.ndarray], fps: int = 20) -> Path
         container.mux(stream.encode())
     tmp.replace(path)
     return path
+
+
+def rollout_video(path: Path, env: RGBStackingEnv, policy: Teacher, task: StackTask,
+                  seed: int, scale: int = 2) -> tuple[Path, bool]:
+    """One episode: top row the cameras' RGB, bottom row the policy's inputs (if it has a
+    dispatcher). Returns the file and whether the episode succeeded."""
+    obs, info = env.reset(seed=seed, options={"task": task})
+    policy.reset(task)
+    frames = []
+    for step in range(env.config.max_steps):
+        rows = [np.concatenate([obs[c] for c in CAMERA_NAMES], axis=1)]
+        inputs = getattr(policy, "inputs", None)
+        if inputs is not None and getattr(policy, "uses_dispatcher", False):
+            views = inputs(obs)
+            rows.append(np.concatenate([views[c] for c in CAMERA_NAMES], axis=1))
+        frame = np.concatenate(rows, axis=0)
+        frames.append(frame.repeat(scale, axis=0).repeat(scale, axis=1))
+        obs, _, terminated, truncated, info = env.step(act_checked(policy, obs, step))
+        if terminated or truncated:
+            break
+    return write_mp4(path, frames), bool(info["success"])

@@ -6,6 +6,7 @@ import pytest
 from de_distill.cli import main
 from de_distill.eval.rollout import PolicyError, run_episode
 from de_distill.eval.stats import wilson_interval
+from de_distill.eval.sweep import SweepConfig, cell_path, run_sweep
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.teachers import Teacher
 
@@ -35,14 +36,51 @@ def test_bad_policy_output_names_policy_and_step():
         run_episode(env, _NaNPolicy(), seed=0, task=StackTask())
 
 
-def test_cli_eval_writes_results(tmp_path, capsys):
-    code = main(["eval", "--policy", "scripted", "--sets", "cubes", "--pairs",
-                 "red-on-blue,green-on-red", "--episodes", "2", "--out", str(tmp_path)])
+def test_tiny_eval_writes_every_output(tmp_path, capsys):
+    out = tmp_path / "eval"
+    code = main(["eval", "--policy", "scripted", "--policy",
+                 "plugin:tests.teachers.plugin_teachers:make_idle", "--sets", "cubes",
+                 "--pairs", "red-on-blue,green-on-red", "--episodes", "2", "--out", str(out)])
     assert code == 0
-    results = json.loads((tmp_path / "results.json").read_text())
-    assert {r["pair"] for r in results} == {"red-on-blue", "green-on-red"}
-    assert all(r["episodes"] == 2 and 0 <= r["rate"] <= 1 for r in results)
-    assert "| cubes |" in capsys.readouterr().out
+    results = json.loads((out / "results.json").read_text())
+    assert len(results) == 4 and {r["pair"] for r in results} == {"red-on-blue", "green-on-red"}
+    assert all(r["episodes"] == 2 and r["ci_low"] <= r["rate"] <= r["ci_high"] for r in results)
+    idle = [r for r in results if "idle" in r["policy"]]
+    assert all(r["successes"] == 0 for r in idle)
+    assert (out / "results.csv").read_text().count("\n") == 5
+    for name in ("heatmap_scripted.png", "comparison.png", "table.md"):
+        assert (out / name).stat().st_size > 0
+    videos = list((out / "videos").glob("*.mp4"))
+    assert len(videos) == 2
+    assert "| scripted | cubes |" in capsys.readouterr().out
+
+
+def test_resume_skips_finished_cells_and_seeds_repeat(tmp_path):
+    cfg = SweepConfig(sets=("cubes",), pairs=("red-on-blue", "blue-on-green"), episodes=2,
+                      out=str(tmp_path))
+    first = run_sweep(cfg, progress=False)
+    marker = cell_path(tmp_path, "scripted", "cubes", "red-on-blue")
+    cached = json.loads(marker.read_text())
+    cached["mean_steps"] = -1.0  # a finished cell is read back, not recomputed
+    marker.write_text(json.dumps(cached))
+    again = run_sweep(cfg, progress=False)
+    assert again[0].mean_steps == -1.0 and again[1].to_dict() == first[1].to_dict()
+    fresh = run_sweep(SweepConfig(sets=("cubes",), pairs=("red-on-blue",), episodes=2),
+                      progress=False)
+    assert fresh[0].to_dict() == first[0].to_dict()  # identical seeds, identical results
+
+
+@pytest.mark.parametrize("program", ["two-towers", "triple-stack"])
+def test_programs_evaluate(program, tmp_path):
+    results = run_sweep(SweepConfig(sets=("cubes",), program=program, episodes=1,
+                                    out=str(tmp_path)), progress=False)
+    assert [r.pair for r in results] == [program] and results[0].successes == 1
+
+
+def test_condition_cells(tmp_path):
+    results = run_sweep(SweepConfig(sets=("cubes",), pairs=("green-on-blue",), episodes=2,
+                                    condition="recolor"), progress=False)
+    assert results[0].condition == "recolor" and results[0].successes == 2
 
 
 @pytest.mark.parametrize("argv,flag", [
@@ -50,6 +88,8 @@ def test_cli_eval_writes_results(tmp_path, capsys):
     (["eval", "--pairs", "red-on-red"], "--pairs"),
     (["eval", "--episodes", "0"], "--episodes"),
     (["eval", "--workers", "x"], "--workers"),
+    (["eval", "--condition", "fog"], "--condition"),
+    (["eval", "--program", "pyramid"], "--program"),
 ])
 def test_cli_bad_flags_exit_2_naming_the_flag(argv, flag, capsys):
     with pytest.raises(SystemExit) as exc:

@@ -1,0 +1,74 @@
+"""Train the shipped monolithic red-on-blue teacher and write its model card.
+
+    python bench/pretrain_teacher.py [--episodes 120] [--steps 4000] [--eval-episodes 20]
+
+Scripted-expert red-on-blue episodes (RGB) on cubes, sets 1-5 and random training objects ->
+behaviour cloning of the monolithic network -> closed-loop success per set -> weights and
+MODEL_CARD.md in de_distill/teachers/weights/monolithic_red_on_blue/.
+Prints one JSON object and a one-line summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import time
+from pathlib import Path
+
+from de_distill.datasets.collect import CollectConfig, collect
+from de_distill.distill.bc import TrainConfig, evaluate, train
+from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
+from de_distill.sim.task import StackTask
+
+SETS = ("cubes", "set1", "set2", "set3", "set4", "set5")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--episodes", type=int, default=120)
+    parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument("--work", default="outputs/pretrain_teacher")
+    args = parser.parse_args()
+    work = Path(args.work)
+    start = time.time()
+    data = work / "expert_rgb"
+    if not data.exists():
+        collect(CollectConfig(out=str(data), sets=(*SETS, "train"), episodes=args.episodes,
+                              successful_only=True, workers=2))
+    collect_s = time.time() - start
+    run = work / "run"
+    shutil.rmtree(run, ignore_errors=True)
+    train(TrainConfig(dataset=str(data), out=str(run), arch="monolithic", steps=args.steps,
+                      eval_every=args.steps // 2, eval_episodes=5, eval_sets=("cubes", "set1")))
+    train_s = time.time() - start - collect_s
+    policy = load_policy(run / "best")
+    rates = evaluate(policy, SETS, StackTask("red", "blue"), args.eval_episodes)
+    shutil.rmtree(PRETRAINED_DIR, ignore_errors=True)
+    policy.save_pretrained(PRETRAINED_DIR)
+    mean15 = sum(rates[s] for s in SETS[1:]) / 5
+    card = f"""# Monolithic red-on-blue teacher
+
+The default teacher of de-distill (`--teacher pretrained`): the monolithic network
+(`de_monolithic`: a three-block ResNet per RGB camera -> 8-D each, proprioception, MLP -> 5-D
+action) behaviour-cloned on scripted-expert episodes. It only knows "stack red on blue".
+
+- **Data:** {args.episodes} successful scripted-expert red-on-blue episodes, RGB 3 x 64x64,
+  object sets {', '.join((*SETS, 'train'))} in turn (seeds 0..).
+- **Budget:** {args.steps} AdamW steps of 256 samples (collect {collect_s / 60:.1f} min,
+  train {train_s / 60:.1f} min on 2 CPU cores).
+- **Success, red on blue** ({args.eval_episodes} episodes per set, seeds 10000+):
+  {', '.join(f'{s} {rates[s]:.0%}' for s in SETS)}; mean over sets 1-5 {mean15:.0%}.
+- **Reproduce:** `python bench/pretrain_teacher.py --episodes {args.episodes} --steps {args.steps}
+  --eval-episodes {args.eval_episodes}`
+"""
+    (PRETRAINED_DIR / "MODEL_CARD.md").write_text(card)
+    result = {"episodes": args.episodes, "steps": args.steps, "success": rates,
+              "mean_sets_1_5": mean15, "collect_s": round(collect_s), "train_s": round(train_s)}
+    print(json.dumps(result))
+    print(f"pretrained teacher: cubes {rates['cubes']:.0%}, sets 1-5 mean {mean15:.0%}")
+
+
+if __name__ == "__main__":
+    main()
