@@ -131,7 +131,8 @@ def _batch(cache: FrameCache, idx: torch.Tensor, cameras, shift: int, gen) -> di
 def evaluate(policy: ExecutorPolicy, sets: tuple[str, ...], task: StackTask, episodes: int,
              seed: int = 10_000) -> dict[str, float]:
     """Closed-loop success rate per set (seeds disjoint from collection seeds)."""
-    rates = {}
+    rates, threads = {}, torch.get_num_threads()
+    torch.set_num_threads(1)  # batch-1 inference: more threads only contend with rendering
     for object_set in sets:
         env = RGBStackingEnv(object_set=object_set)
         student = StudentTeacher(policy)
@@ -140,6 +141,7 @@ def evaluate(policy: ExecutorPolicy, sets: tuple[str, ...], task: StackTask, epi
                    for i in range(episodes))
         rates[object_set] = wins / episodes
         env.close()
+    torch.set_num_threads(threads)
     return rates
 
 

@@ -70,7 +70,7 @@ def run_demo(cfg: DemoConfig) -> str:
     if not (run / "best").exists():
         train(TrainConfig(dataset=str(views), out=str(run), steps=cfg.steps,
                           batch_size=cfg.batch_size, eval_every=cfg.steps // 2,
-                          eval_episodes=5, resume=(run / "last").exists()))
+                          eval_episodes=cfg.eval_episodes, resume=(run / "last").exists()))
     stamp("train")
     student = f"checkpoint:{run / 'best'}"
     results = run_sweep(SweepConfig(policies=(cfg.teacher, student), sets=cfg.sets,

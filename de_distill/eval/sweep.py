@@ -126,6 +126,9 @@ def make_env(cfg: SweepConfig, object_set: str, render_images: bool = True) -> R
 
 def run_cell(cfg: SweepConfig, policy_spec: str, object_set: str, pair: str) -> CellResult:
     """All episodes of one cell (runs in a worker process when ``workers > 1``)."""
+    import torch
+
+    torch.set_num_threads(1)  # batch-1 inference: more threads only contend with rendering
     env = make_env(cfg, object_set, render_images=policy_spec != "scripted")
     policy = make_teacher(policy_spec)
     policy.bind(env)

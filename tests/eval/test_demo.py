@@ -1,0 +1,16 @@
+from de_distill.eval.demo import DemoConfig, run_demo
+
+
+def test_demo_pipeline_on_a_tiny_config(tmp_path):
+    out = tmp_path / "demo"
+    table = run_demo(DemoConfig(out=str(out), teacher="scripted", episodes=2, steps=20,
+                                batch_size=16, eval_episodes=1, workers=1))
+    assert "| scripted | cubes |" in table and "checkpoint:" in table
+    report = (out / "report.md").read_text()
+    assert "mean over the five unseen pairs" in report and "Timings" in report
+    for name in ("results.json", "results.csv", "comparison.png", "student_green-on-red.mp4"):
+        assert (out / name).stat().st_size > 0
+    assert len(list(out.glob("heatmap_*.png"))) == 2
+    # Finished stages are reused: a second run only re-evaluates cached cells.
+    assert run_demo(DemoConfig(out=str(out), teacher="scripted", episodes=2, steps=20,
+                               batch_size=16, eval_episodes=1, workers=1)) == table
