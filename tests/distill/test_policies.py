@@ -59,3 +59,19 @@ def test_checkpoint_teacher_acts_on_every_pair(tmp_path):
     views = teacher.inputs(obs)
     labels = env.scene.segmentation()
     np.testing.assert_array_equal(views["front_left"][..., 0] > 0, labels["front_left"] == 2)
+
+
+def test_the_shipped_pretrained_teacher_loads_and_acts():
+    teacher = make_teacher("pretrained")
+    assert teacher.name == "de_monolithic" and teacher.trained_task == StackTask("red", "blue")
+    assert not teacher.uses_dispatcher
+    env = RGBStackingEnv(object_set="set1")
+    teacher.bind(env)
+    obs, _ = env.reset(seed=0)
+    teacher.reset(StackTask("red", "blue"))
+    action = teacher.act(obs)
+    assert action.shape == (5,) and np.all(np.abs(action) <= 1)
+    # It descends towards the objects from its start pose (a trained policy, not noise).
+    for _ in range(40):
+        obs, *_ = env.step(teacher.act(obs))
+    assert env.scene.tcp_pos()[2] < 0.2

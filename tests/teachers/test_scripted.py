@@ -89,5 +89,5 @@ def test_expert_needs_an_environment():
 
 
 def test_unknown_teacher_lists_choices():
-    with pytest.raises(ValueError, match="choose from scripted"):
+    with pytest.raises(ValueError, match="choose from pretrained, scripted, lerobot:PATH"):
         make_teacher("nope")
