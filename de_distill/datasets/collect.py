@@ -82,6 +82,9 @@ _WORKER_TEACHERS: dict[str, object] = {}
 
 def run_attempt(cfg: CollectConfig, attempt: int, staging_root: str) -> dict:
     """Roll out one attempt and stage it; runs in a worker process."""
+    import torch
+
+    torch.set_num_threads(1)  # batch-1 policy inference: more threads only contend
     object_set = cfg.sets[attempt % len(cfg.sets)]
     key = (object_set, cfg.image_size)
     env = _WORKER_ENVS.get(key)

@@ -234,8 +234,11 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     policy = policy_cls(policy_cfg, dataset_stats=dataset.meta.stats)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total_steps = cfg.steps + cfg.dagger_rounds * cfg.dagger_steps
-    schedule = torch.optim.lr_scheduler.LambdaLR(
-        optimizer, lambda s: 0.1 + 0.9 * 0.5 * (1 + np.cos(np.pi * min(s / total_steps, 1.0))))
+
+    def cosine(s: int) -> float:  # learning-rate factor: 1 -> 0.1 over the run
+        return 0.1 + 0.9 * 0.5 * (1 + np.cos(np.pi * min(s / total_steps, 1.0)))
+
+    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, cosine)
     step, best, history = 0, -1.0, []
     if cfg.resume and (run / "last").exists():
         policy = policy_cls.from_pretrained(run / "last")
@@ -243,9 +246,9 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                                       weight_decay=cfg.weight_decay)
         saved = _load_optimizer(run / "last", optimizer)
         step, best, history = saved["step"], saved["best"], saved["history"]
-        schedule = torch.optim.lr_scheduler.LambdaLR(
-            optimizer, lambda s: 0.1 + 0.9 * 0.5 * (1 + np.cos(np.pi * min(s / total_steps, 1))),
-            last_epoch=step - 1)
+        for group in optimizer.param_groups:
+            group.setdefault("initial_lr", cfg.lr)
+        schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, cosine, last_epoch=step - 1)
     run.mkdir(parents=True, exist_ok=True)
     (run / "train_config.json").write_text(json.dumps(asdict(cfg), indent=1))
     cache = FrameCache(dataset, cameras)
