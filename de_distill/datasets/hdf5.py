@@ -20,9 +20,8 @@ from de_distill.datasets.features import (
     camera_names,
     recording_features,
 )
-from de_distill.datasets.reading import read_episode
+from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.datasets.recording import DatasetWriter, is_dataset, read_metadata
-from de_distill.datasets.render import open_dataset
 
 
 def export_hdf5(root: Path, path: Path, progress: bool = True) -> Path:

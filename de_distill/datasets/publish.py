@@ -6,8 +6,8 @@ import os
 from pathlib import Path
 
 from de_distill.datasets.features import ACTION, camera_names
+from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.recording import read_metadata
-from de_distill.datasets.render import open_dataset
 
 
 class PublishError(RuntimeError):

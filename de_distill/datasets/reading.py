@@ -18,6 +18,25 @@ import pyarrow.parquet as pq
 from PIL import Image
 
 from de_distill.datasets.features import IMAGE_PREFIX
+from de_distill.datasets.recording import is_dataset
+
+
+def open_dataset(path: str | Path):
+    """Load a local LeRobot dataset, or fail with one line naming the problem."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = Path(path)
+    if not root.is_dir():
+        raise FileNotFoundError(f"dataset directory {root} does not exist")
+    if not is_dataset(root):
+        raise ValueError(f"{root} is not a LeRobot dataset (no meta/info.json); "
+                         "give the directory that `de-distill collect` or LeRobot wrote")
+    try:
+        return LeRobotDataset(f"local/{root.name}", root=root, video_backend="pyav")
+    except Exception as exc:  # a corrupt or partial dataset: name it, no traceback
+        raise ValueError(f"cannot load the dataset in {root}: {type(exc).__name__}: {exc}"
+                         ) from None
+
 
 
 @functools.lru_cache(maxsize=2)

@@ -9,7 +9,7 @@ import numpy as np
 from tqdm import tqdm
 
 from de_distill.datasets.features import IMAGE_PREFIX, PHYSICS, camera_names
-from de_distill.datasets.reading import camera_frames, read_episode
+from de_distill.datasets.reading import camera_frames, open_dataset, read_episode
 from de_distill.datasets.recording import BackgroundDatasetWriter, is_dataset, read_metadata
 from de_distill.dispatcher import Dispatcher, make_segmenter, parse_task
 from de_distill.dispatcher.representations import check_representation
@@ -37,23 +37,6 @@ class RenderConfig:
     """Task override; empty: each episode's own task."""
     owlvit_model: str = ""
     """Model directory or hub id for the ``owlvit`` backend."""
-
-
-def open_dataset(path: str | Path):
-    """Load a local LeRobot dataset, or fail with one line naming the problem."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    root = Path(path)
-    if not root.is_dir():
-        raise FileNotFoundError(f"dataset directory {root} does not exist")
-    if not is_dataset(root):
-        raise ValueError(f"{root} is not a LeRobot dataset (no meta/info.json); "
-                         "give the directory that `de-distill collect` or LeRobot wrote")
-    try:
-        return LeRobotDataset(f"local/{root.name}", root=root, video_backend="pyav")
-    except Exception as exc:  # a corrupt or partial dataset: name it, no traceback
-        raise ValueError(f"cannot load the dataset in {root}: {type(exc).__name__}: {exc}"
-                         ) from None
 
 
 class DatasetRenderer:

@@ -20,9 +20,8 @@ from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
 from de_distill.datasets.features import ACTION, STATE, camera_key
-from de_distill.datasets.reading import read_episode
+from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.datasets.recording import read_metadata
-from de_distill.datasets.render import open_dataset
 from de_distill.distill.configuration_executor import ExecutorConfig
 from de_distill.distill.configuration_monolithic import MonolithicConfig
 from de_distill.distill.modeling_executor import ExecutorPolicy

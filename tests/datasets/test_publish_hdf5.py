@@ -5,9 +5,8 @@ import pytest
 from de_distill.cli import main
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.features import ACTION, PHYSICS, camera_key
-from de_distill.datasets.reading import read_episode
+from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.datasets.recording import read_metadata
-from de_distill.datasets.render import open_dataset
 from de_distill.sim.arena import CAMERA_NAMES
 
 

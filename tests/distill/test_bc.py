@@ -45,7 +45,7 @@ def test_bc_lowers_the_loss_and_resumes(views, tmp_path):
         train(cfg, progress=False)
     # Loss on the training data drops well below the untrained network's.
     policy = load_policy(run / "last")
-    from de_distill.datasets.render import open_dataset
+    from de_distill.datasets.reading import open_dataset
     from de_distill.distill.bc import FrameCache, _batch
 
     cache = FrameCache(open_dataset(rendered), policy.config.cameras)
