@@ -158,7 +158,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from de_distill.eval.report import comparison_plot, heatmaps, markdown_table, write_results
+    from de_distill.eval.report import (
+        comparison_plot,
+        heatmaps,
+        markdown_table,
+        slug,
+        write_results,
+    )
     from de_distill.eval.sweep import SweepConfig, make_env, run_sweep
     from de_distill.eval.video import rollout_video
     from de_distill.teachers import make_teacher
@@ -179,15 +185,11 @@ def _evaluate(args: argparse.Namespace) -> int:
             policy = make_teacher(policy_spec)
             policy.bind(env)
             for pair in cfg.columns[: args.videos]:
-                rollout_video(out / "videos" / f"{_slug(policy_spec)}_{pair}.mp4", env, policy,
+                rollout_video(out / "videos" / f"{slug(policy_spec)}_{pair}.mp4", env, policy,
                               StackTask.parse(pair), seed=cfg.seed)
     print(f"\nsuccess per set and pair ({args.episodes} episodes per cell, "
           f"{time.time() - start:.0f} s; results in {out})\n{markdown_table(results)}")
     return 0
-
-
-def _slug(text: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in text)[-60:]
 
 
 def _collect(args: argparse.Namespace) -> int:

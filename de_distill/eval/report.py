@@ -46,7 +46,8 @@ def write_results(out: Path, results: list[CellResult]) -> None:
     (out / "table.md").write_text(markdown_table(results) + "\n")
 
 
-def _slug(policy: str) -> str:
+def slug(policy: str) -> str:
+    """A policy spec as a file-name part (used for heatmaps and videos)."""
     return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in policy)[-60:]
 
 
@@ -82,7 +83,7 @@ def heatmaps(out: Path, results: list[CellResult]) -> list[Path]:
             ax.set_ylabel("top", fontsize=7)
         fig.suptitle(policy, fontsize=9)
         fig.tight_layout()
-        path = out / f"heatmap_{_slug(policy)}.png"
+        path = out / f"heatmap_{slug(policy)}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         paths.append(path)
