@@ -22,9 +22,9 @@ from pathlib import Path
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.recording import read_metadata
 from de_distill.datasets.render import RenderConfig, render_dataset
-from de_distill.eval.rollout import run_episode
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.teachers import make_teacher
+from de_distill.teachers.rollout import run_episode
 
 
 def bare_rollouts(episodes: int, sets: tuple[str, ...]) -> tuple[int, float]:

@@ -1,10 +1,12 @@
 """Train the shipped monolithic red-on-blue teacher and write its model card.
 
-    python bench/pretrain_teacher.py [--episodes 120] [--steps 4000] [--eval-episodes 20]
+    python bench/pretrain_teacher.py [--episodes 120] [--steps 4000] [--dagger-rounds 0]
+        [--eval-episodes 20] [--ship]
 
 Scripted-expert red-on-blue episodes (RGB) on cubes, sets 1-5 and random training objects ->
 behaviour cloning of the monolithic network -> closed-loop success per set -> weights and
-MODEL_CARD.md in de_distill/teachers/weights/monolithic_red_on_blue/.
+MODEL_CARD.md in WORK/teacher; ``--ship`` copies them to
+de_distill/teachers/weights/monolithic_red_on_blue/.
 Prints one JSON object and a one-line summary.
 """
 
@@ -28,7 +30,11 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--episodes", type=int, default=120)
     parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--dagger-rounds", type=int, default=0)
+    parser.add_argument("--dagger-episodes", type=int, default=20)
     parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--ship", action="store_true", help="replace the shipped teacher")
     parser.add_argument("--work", default="outputs/pretrain_teacher")
     args = parser.parse_args()
     work = Path(args.work)
@@ -41,12 +47,15 @@ def main() -> None:
     run = work / "run"
     shutil.rmtree(run, ignore_errors=True)
     train(TrainConfig(dataset=str(data), out=str(run), arch="monolithic", steps=args.steps,
-                      eval_every=args.steps // 2, eval_episodes=5, eval_sets=("cubes", "set1")))
+                      eval_every=args.steps // 2, eval_episodes=5, eval_sets=("cubes", "set1"),
+                      dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
+                      threads=args.threads))
     train_s = time.time() - start - collect_s
     policy = load_policy(run / "best")
     rates = evaluate(policy, SETS, StackTask("red", "blue"), args.eval_episodes)
-    shutil.rmtree(PRETRAINED_DIR, ignore_errors=True)
-    policy.save_pretrained(PRETRAINED_DIR)
+    teacher = work / "teacher"
+    shutil.rmtree(teacher, ignore_errors=True)
+    policy.save_pretrained(teacher)
     mean15 = sum(rates[s] for s in SETS[1:]) / 5
     card = f"""# Monolithic red-on-blue teacher
 
@@ -56,14 +65,19 @@ action) behaviour-cloned on scripted-expert episodes. It only knows "stack red o
 
 - **Data:** {args.episodes} successful scripted-expert red-on-blue episodes, RGB 3 x 64x64,
   object sets {', '.join((*SETS, 'train'))} in turn (seeds 0..).
-- **Budget:** {args.steps} AdamW steps of 256 samples (collect {collect_s / 60:.1f} min,
-  train {train_s / 60:.1f} min on 2 CPU cores).
+- **Budget:** {args.steps} AdamW steps of 256 samples, then {args.dagger_rounds} DAgger
+  rounds ({args.dagger_episodes} student episodes relabelled by the expert, 1000 more steps
+  each); collect {collect_s / 60:.1f} min, train {train_s / 60:.1f} min on 2 CPU cores.
 - **Success, red on blue** ({args.eval_episodes} episodes per set, seeds 10000+):
   {', '.join(f'{s} {rates[s]:.0%}' for s in SETS)}; mean over sets 1-5 {mean15:.0%}.
 - **Reproduce:** `python bench/pretrain_teacher.py --episodes {args.episodes} --steps {args.steps}
-  --eval-episodes {args.eval_episodes}`
+  --dagger-rounds {args.dagger_rounds} --dagger-episodes {args.dagger_episodes}
+  --eval-episodes {args.eval_episodes} --ship`
 """
-    (PRETRAINED_DIR / "MODEL_CARD.md").write_text(card)
+    (teacher / "MODEL_CARD.md").write_text(card)
+    if args.ship:
+        shutil.rmtree(PRETRAINED_DIR, ignore_errors=True)
+        shutil.copytree(teacher, PRETRAINED_DIR)
     result = {"episodes": args.episodes, "steps": args.steps, "success": rates,
               "mean_sets_1_5": mean15, "collect_s": round(collect_s), "train_s": round(train_s)}
     print(json.dumps(result))

@@ -154,6 +154,22 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--dagger-steps", type=_positive, default=1000)
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--resume", action="store_true", help="continue from RUN/last")
+
+    ft = sub.add_parser("finetune", help="improve an executor with RL (PPO + BC regulariser)")
+    ft.add_argument("--policy", type=Path, required=True, help="executor checkpoint (RUN/best)")
+    ft.add_argument("--out", type=Path, required=True, help="run directory")
+    ft.add_argument("--pairs", type=_pairs, default=_pairs("all"),
+                    help="comma-separated TOP-on-BOTTOM pairs, or 'all' for the six")
+    ft.add_argument("--sets", type=_sets, default=("cubes",),
+                    help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
+    ft.add_argument("--steps", type=_positive, default=100_000, help="environment steps")
+    ft.add_argument("--num-envs", type=_positive, default=2, help="environment processes")
+    ft.add_argument("--bc-coef", type=float, default=1.0, help="weight of the BC regulariser")
+    ft.add_argument("--lr", type=float, default=3e-4)
+    ft.add_argument("--eval-every", type=_positive, default=20_000, help="env steps")
+    ft.add_argument("--eval-episodes", type=_positive, default=2, help="per pair and set")
+    ft.add_argument("--seed", type=int, default=0)
+    ft.add_argument("--resume", action="store_true", help="continue from RUN/last")
     return parser
 
 
@@ -207,7 +223,7 @@ def _collect(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from de_distill.eval.rollout import PolicyError
+    from de_distill.teachers.rollout import PolicyError
 
     args = build_parser().parse_args(argv)
     try:
@@ -237,6 +253,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                 eval_episodes=args.eval_episodes, eval_sets=args.eval_sets,
                 dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                 dagger_steps=args.dagger_steps, seed=args.seed, resume=args.resume))
+            print(f"run: {run} (best policy in {run / 'best'})")
+            return 0
+        if args.command == "finetune":
+            from de_distill.distill.finetune import FinetuneConfig, finetune
+
+            run = finetune(FinetuneConfig(
+                policy=str(args.policy), out=str(args.out), pairs=args.pairs, sets=args.sets,
+                steps=args.steps, num_envs=args.num_envs, bc_coef=args.bc_coef, lr=args.lr,
+                eval_every=args.eval_every, eval_episodes=args.eval_episodes, seed=args.seed,
+                resume=args.resume))
             print(f"run: {run} (best policy in {run / 'best'})")
             return 0
         if args.command == "publish":

@@ -24,12 +24,12 @@ from de_distill.datasets.features import (
 )
 from de_distill.datasets.recording import DatasetWriter, is_dataset
 from de_distill.datasets.staging import EpisodeMeta, Staging
-from de_distill.eval.rollout import act_checked
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
+from de_distill.teachers.rollout import act_checked
 
 
 @dataclass

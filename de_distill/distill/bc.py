@@ -27,11 +27,11 @@ from de_distill.distill.configuration_monolithic import MonolithicConfig
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.modeling_monolithic import MonolithicPolicy
 from de_distill.distill.policy_teacher import StudentTeacher
-from de_distill.eval.rollout import run_episode
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
+from de_distill.teachers.rollout import run_episode
 
 ARCHS = {"executor": (ExecutorConfig, ExecutorPolicy), "monolithic": (MonolithicConfig,
                                                                      MonolithicPolicy)}
@@ -171,11 +171,20 @@ def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...
     return np.stack(images), np.stack(states), np.stack(actions), wins / episodes
 
 
-def _save(path: Path, policy: ExecutorPolicy, optimizer=None, state: dict | None = None) -> None:
-    """Write a checkpoint directory atomically (beside it, then rename)."""
+def save_checkpoint(path: Path, policy: ExecutorPolicy, optimizer=None,
+                    state: dict | None = None,
+                    extra: dict[str, torch.Tensor] | None = None) -> None:
+    """Write a checkpoint directory atomically (beside it, then rename).
+
+    The policy in LeRobot's format; with ``optimizer``, its state (safetensors) and ``state``
+    (JSON) for resuming; ``extra`` tensors (e.g. an RL critic) in ``extra.safetensors``.
+    """
     tmp = path.with_name(path.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     policy.save_pretrained(tmp)
+    if extra:
+        save_file({k: v.detach().contiguous() for k, v in extra.items()},
+                  tmp / "extra.safetensors")
     if optimizer is not None:
         tensors, meta = {}, {"param_groups": optimizer.state_dict()["param_groups"]}
         for pid, values in optimizer.state_dict()["state"].items():
@@ -190,7 +199,8 @@ def _save(path: Path, policy: ExecutorPolicy, optimizer=None, state: dict | None
     shutil.rmtree(old, ignore_errors=True)
 
 
-def _load_optimizer(path: Path, optimizer) -> dict:
+def load_optimizer(path: Path, optimizer) -> dict:
+    """Restore ``optimizer`` from a checkpoint; returns the saved training state."""
     meta = json.loads((path / "train_state.json").read_text())
     tensors = load_file(path / "optimizer.safetensors")
     state: dict = {}
@@ -243,7 +253,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         policy = policy_cls.from_pretrained(run / "last")
         optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr,
                                       weight_decay=cfg.weight_decay)
-        saved = _load_optimizer(run / "last", optimizer)
+        saved = load_optimizer(run / "last", optimizer)
         step, best, history = saved["step"], saved["best"], saved["history"]
         for group in optimizer.param_groups:
             group.setdefault("initial_lr", cfg.lr)
@@ -266,8 +276,9 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             tb.add_scalar(f"success/{name}", rate, step)
         if score > best:
             best = score
-            _save(run / "best", policy)
-        _save(run / "last", policy, optimizer, {"step": step, "best": best, "history": history})
+            save_checkpoint(run / "best", policy)
+        save_checkpoint(run / "last", policy, optimizer,
+                        {"step": step, "best": best, "history": history})
         bar.set_postfix(success=f"{score:.0%}", best=f"{best:.0%}")
 
     dagger_done = max(0, (step - cfg.steps) // cfg.dagger_steps) if step > cfg.steps else 0
@@ -275,7 +286,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     while step < total_steps:
         if step >= cfg.steps + dagger_done * cfg.dagger_steps and dagger_done < cfg.dagger_rounds:
             policy.eval()
-            new = dagger_round(policy, source.get("teacher", "scripted"), sets, task,
+            new = dagger_round(policy, source.get("teacher", "scripted"),
+                               tuple(source.get("sets", sets)), task,
                                cfg.dagger_episodes, 20_000 + 1000 * dagger_done)
             cache.add(*new[:3])
             tb.add_scalar("dagger/student_success", new[3], step)

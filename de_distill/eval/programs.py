@@ -5,10 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from de_distill.dispatcher.programs import Program, ProgramCursor
-from de_distill.eval.rollout import act_checked
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.task import StackTask, is_stacked
 from de_distill.teachers.base import Teacher
+from de_distill.teachers.rollout import act_checked
 
 
 @dataclass(frozen=True)

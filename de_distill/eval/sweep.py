@@ -19,12 +19,12 @@ from tqdm import tqdm
 
 from de_distill.dispatcher.programs import PROGRAMS, make_program
 from de_distill.eval.programs import run_program
-from de_distill.eval.rollout import run_episode
 from de_distill.eval.stats import wilson_interval
 from de_distill.sim.env import CONDITIONS, RGBStackingEnv
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
+from de_distill.teachers.rollout import run_episode
 
 PROGRAM_OBJECTS = {"two-towers": ("red", "blue", "green", "magenta"),
                    "triple-stack": ("red", "blue", "green")}

@@ -7,11 +7,11 @@ from pathlib import Path
 import av
 import numpy as np
 
-from de_distill.eval.rollout import act_checked
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.task import StackTask
 from de_distill.teachers.base import Teacher
+from de_distill.teachers.rollout import act_checked
 
 
 def write_mp4(path: str | Path, frames: list[np.ndarray], fps: int = 20) -> Path:

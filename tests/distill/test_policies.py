@@ -4,9 +4,9 @@ import torch
 
 from de_distill.distill import ExecutorConfig, ExecutorPolicy, MonolithicConfig, MonolithicPolicy
 from de_distill.distill.policy_teacher import StudentTeacher, load_policy
-from de_distill.eval.rollout import run_episode
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.teachers import make_teacher
+from de_distill.teachers.rollout import run_episode
 
 
 def _batch(b=4, size=64):

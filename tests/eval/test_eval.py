@@ -4,11 +4,11 @@ import math
 import pytest
 
 from de_distill.cli import main
-from de_distill.eval.rollout import PolicyError, run_episode
 from de_distill.eval.stats import wilson_interval
 from de_distill.eval.sweep import SweepConfig, cell_path, run_sweep
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.teachers import Teacher
+from de_distill.teachers.rollout import PolicyError, run_episode
 
 
 @pytest.mark.parametrize("k,n,low,high", [(8, 10, 0.4902, 0.9433), (0, 10, 0.0, 0.2775),

@@ -8,9 +8,9 @@ from lerobot.policies.factory import make_policy, make_pre_post_processors
 from de_distill.cli import main
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.recording import read_metadata
-from de_distill.eval.rollout import PolicyError, run_episode
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.teachers import make_teacher
+from de_distill.teachers.rollout import PolicyError, run_episode
 
 
 @pytest.fixture(scope="module")

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from de_distill.eval.rollout import run_episode
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.teachers import ExpertConfig, ScriptedExpert, expert_action, make_teacher
+from de_distill.teachers.rollout import run_episode
 from de_distill.teachers.scripted import plan_grasp
 from tests.sim.helpers import park_hand, place, settle
 

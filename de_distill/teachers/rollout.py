@@ -1,4 +1,4 @@
-"""One closed-loop episode of a teacher or student in the RGB-stacking environment."""
+"""One closed-loop episode of a teacher (or student) in the RGB-stacking environment."""
 
 from __future__ import annotations
 
