@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 from collections.abc import Sequence
@@ -63,6 +64,14 @@ def _positive(value: str) -> int:
     return n
 
 
+def _ray_address(value: str) -> str:
+    value = value.strip()
+    if value in ("local", "auto") or re.fullmatch(r"(ray://)?[\w.-]+:\d{1,5}", value):
+        return value
+    raise argparse.ArgumentTypeError(f"{value!r} is not a Ray address; give local, auto, "
+                                     "HOST:PORT or ray://HOST:PORT")
+
+
 def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes: int) -> None:
     p.add_argument("--sets", type=_sets, default=_sets(sets),
                    help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
@@ -70,6 +79,8 @@ def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes
                    help="comma-separated TOP-on-BOTTOM pairs, or 'all' for the six")
     p.add_argument("--episodes", type=_positive, default=episodes, help="episodes per cell")
     p.add_argument("--workers", type=_positive, default=1, help="parallel processes")
+    p.add_argument("--ray", type=_ray_address, default="", metavar="ADDRESS",
+                   help="run the workers as Ray actors on this cluster ('local' starts one)")
     p.add_argument("--seed", type=int, default=0, help="first episode seed")
     p.add_argument("--out", type=Path, default=None, help="directory for results and videos")
 
@@ -108,6 +119,8 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--image-size", type=_positive, default=64, help="camera resolution")
     co.add_argument("--successful-only", action="store_true", help="keep successful episodes")
     co.add_argument("--workers", type=_positive, default=1, help="rollout processes")
+    co.add_argument("--ray", type=_ray_address, default="", metavar="ADDRESS",
+                    help="run the workers as Ray actors on this cluster ('local' starts one)")
     co.add_argument("--seed", type=int, default=0, help="seed of the first attempt")
     co.add_argument("--resume", action="store_true", help="continue an interrupted collection")
     co.add_argument("--max-attempts", type=_positive, default=None,
@@ -188,7 +201,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     out = args.out or Path("outputs/eval")
     cfg = SweepConfig(policies=tuple(args.policy or ["scripted"]), sets=args.sets,
                       pairs=args.pairs, episodes=args.episodes, seed=args.seed,
-                      workers=args.workers, condition=args.condition, program=args.program,
+                      workers=args.workers, ray=args.ray, condition=args.condition,
+                      program=args.program,
                       out=str(out))
     start = time.time()
     results = run_sweep(cfg)
@@ -215,7 +229,8 @@ def _collect(args: argparse.Namespace) -> int:
         out=str(args.out), teacher=args.teacher, sets=args.sets, task=args.task,
         episodes=args.episodes, seed=args.seed, successful_only=args.successful_only,
         use_videos=not args.images, vcodec=args.vcodec, image_size=args.image_size,
-        workers=args.workers, repo_id=args.repo_id, max_attempts=args.max_attempts or 0,
+        workers=args.workers, ray=args.ray, repo_id=args.repo_id,
+        max_attempts=args.max_attempts or 0,
         resume=args.resume,
     )
     print(f"dataset: {collect(cfg)}")

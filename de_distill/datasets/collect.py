@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import shutil
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from de_distill.datasets.features import (
 )
 from de_distill.datasets.recording import DatasetWriter, is_dataset
 from de_distill.datasets.staging import EpisodeMeta, Staging
+from de_distill.parallel import make_pool
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import check_object_set
@@ -58,6 +58,8 @@ class CollectConfig:
     """Camera resolution."""
     workers: int = 1
     """Rollout processes (the dataset is written by the main process meanwhile)."""
+    ray: str = ""
+    """Ray cluster address (or ``local``): run the ``workers`` as Ray actors instead."""
     repo_id: str = ""
     """LeRobot repo id stored in the dataset (default ``local/<out name>``)."""
     max_attempts: int = 0
@@ -80,8 +82,8 @@ _WORKER_ENVS: dict[tuple, RGBStackingEnv] = {}
 _WORKER_TEACHERS: dict[str, object] = {}
 
 
-def run_attempt(cfg: CollectConfig, attempt: int, staging_root: str) -> dict:
-    """Roll out one attempt and stage it; runs in a worker process."""
+def rollout_attempt(cfg: CollectConfig, attempt: int) -> tuple[EpisodeMeta, dict | None]:
+    """Roll out one attempt in a worker: its metadata, and its frames if they are kept."""
     import torch
 
     torch.set_num_threads(1)  # batch-1 policy inference: more threads only contend
@@ -117,10 +119,19 @@ def run_attempt(cfg: CollectConfig, attempt: int, staging_root: str) -> dict:
     meta = EpisodeMeta(attempt=attempt, seed=seed, object_set=object_set,
                        objects=info["objects"], task=task.text, teacher=teacher.name,
                        success=success, length=len(rows[ACTION]))
-    keep = success or not cfg.successful_only
-    frames = {k: np.asarray(v, dtype=_DTYPES.get(k, np.uint8)) for k, v in rows.items()}
-    Staging(Path(staging_root)).write(meta, frames if keep else None)
-    return asdict(meta) | {"kept": keep}
+    if cfg.successful_only and not success:
+        return meta, None
+    return meta, {k: np.asarray(v, dtype=_DTYPES.get(k, np.uint8)) for k, v in rows.items()}
+
+
+def run_attempt(cfg: CollectConfig, attempt: int, staging_root: str) -> dict:
+    """Roll out one attempt and stage it (local workers share the staging directory)."""
+    return _stage(Staging(Path(staging_root)), *rollout_attempt(cfg, attempt))
+
+
+def _stage(staging: Staging, meta: EpisodeMeta, frames: dict | None) -> dict:
+    staging.write(meta, frames)
+    return asdict(meta) | {"kept": frames is not None}
 
 
 _DTYPES = {STATE: np.float32, PHYSICS: np.float64, ACTION: np.float32, REWARD: np.float32,
@@ -134,7 +145,7 @@ def staging_path(out: Path) -> Path:
 def _check_resume(cfg: CollectConfig, staging: Staging) -> None:
     saved = staging.root / "config.json"
     mine = {k: v for k, v in asdict(cfg).items()
-            if k not in ("workers", "episodes", "extra", "resume", "max_attempts")}
+            if k not in ("workers", "ray", "episodes", "extra", "resume", "max_attempts")}
     mine["sets"] = list(mine["sets"])
     if saved.exists():
         theirs = json.loads(saved.read_text())
@@ -168,8 +179,7 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
     bar = tqdm(total=cfg.episodes, desc=f"collect {cfg.teacher}", unit="ep", disable=not progress)
     written, next_write, next_attempt = 0, 0, 0
     in_flight: dict[Future, int] = {}
-    ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max(1, cfg.workers), mp_context=ctx) as pool:
+    with make_pool(cfg.workers, cfg.ray) as pool:
         try:
             while True:
                 # Write finished attempts in attempt order: the dataset never depends on timing.
@@ -189,8 +199,10 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
                         next_attempt += 1
                     if next_attempt >= max_attempts:
                         break
-                    in_flight[pool.submit(run_attempt, cfg, next_attempt,
-                                          str(staging.root))] = next_attempt
+                    # Ray workers may run elsewhere: they send episodes back to be staged.
+                    job = (pool.submit(rollout_attempt, cfg, next_attempt) if cfg.ray else
+                           pool.submit(run_attempt, cfg, next_attempt, str(staging.root)))
+                    in_flight[job] = next_attempt
                 if not in_flight:
                     raise RuntimeError(
                         f"only {written + kept} of {cfg.episodes} episodes after {max_attempts} "
@@ -199,7 +211,7 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
                 finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
                 for future in finished:
                     in_flight.pop(future)
-                    meta = future.result()
+                    meta = _stage(staging, *future.result()) if cfg.ray else future.result()
                     done[meta["attempt"]] = meta
                 successes = [m["success"] for m in done.values()]
                 bar.set_postfix(success=f"{np.mean(successes):.0%}", attempts=len(done))

@@ -8,10 +8,9 @@ interrupted sweep resumes without recomputing finished cells.
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import re
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from tqdm import tqdm
 from de_distill.dispatcher.programs import PROGRAMS, make_program
 from de_distill.eval.programs import run_program
 from de_distill.eval.stats import wilson_interval
+from de_distill.parallel import make_pool
 from de_distill.sim.env import CONDITIONS, RGBStackingEnv
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.task import StackTask
@@ -49,6 +49,8 @@ class SweepConfig:
     """Episode ``i`` of every cell uses seed ``seed + i``."""
     workers: int = 1
     """Processes running cells in parallel."""
+    ray: str = ""
+    """Ray cluster address (or ``local``): run the ``workers`` as Ray actors instead."""
     condition: str = "none"
     """Scene variation (robustness study)."""
     program: str = ""
@@ -175,14 +177,14 @@ def iter_sweep(cfg: SweepConfig) -> Iterator[CellResult]:
                         yield cached
                         continue
                 todo.append((policy, object_set, pair))
-    if cfg.workers <= 1:
+    if cfg.workers <= 1 and not cfg.ray:
         for args in todo:
             cell = run_cell(cfg, *args)
             if out:
                 _store(out, cell)
             yield cell
         return
-    with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as pool:
+    with make_pool(cfg.workers, cfg.ray) as pool:
         futures = [pool.submit(run_cell, cfg, *args) for args in todo]
         for future in as_completed(futures):
             cell = future.result()

@@ -1,8 +1,12 @@
 """Plug-in teachers for tests, loaded as ``plugin:tests.teachers.plugin_teachers:NAME``."""
 
+import os
+import signal
+from pathlib import Path
+
 import numpy as np
 
-from de_distill.teachers import Teacher
+from de_distill.teachers import Teacher, make_teacher
 
 
 class IdleTeacher(Teacher):
@@ -36,3 +40,32 @@ def make_broken():
 
 def make_not_a_teacher():
     return object()
+
+
+class KillOnceTeacher(Teacher):
+    """The scripted expert, except that the first process to reach its 60th action kills
+    itself with SIGKILL (once per marker file named by ``DE_DISTILL_KILL_MARKER``)."""
+
+    name = "kill-once"
+
+    def __init__(self):
+        self.expert = make_teacher("scripted")
+        self.calls = 0
+
+    def bind(self, env):
+        self.expert.bind(env)
+
+    def reset(self, task):
+        self.expert.reset(task)
+
+    def act(self, observation):
+        self.calls += 1
+        marker = Path(os.environ["DE_DISTILL_KILL_MARKER"])
+        if self.calls == 60 and not marker.exists():
+            marker.write_text(str(os.getpid()))
+            os.kill(os.getpid(), signal.SIGKILL)
+        return self.expert.act(observation)
+
+
+def make_kill_once():
+    return KillOnceTeacher()

@@ -1,0 +1,71 @@
+"""RL fine-tuning of a distilled D/E executor: success before and after, all six pairs.
+
+    python bench/finetune.py [--policy outputs/hindsight_transfer/executor/best]
+        [--steps 100000] [--sets cubes,set1,...,set5] [--eval-episodes 10]
+
+Fine-tunes ``--policy`` with PPO + BC regulariser (``de-distill finetune``) over all six
+colour pairs on ``--sets`` within a budget of ``--steps`` environment steps, then evaluates
+the policy before and after (same seeds, every pair and set). Prints one JSON object and a
+one-line summary: mean success on the five pairs the BC student never saw, red-on-blue.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from de_distill.distill.finetune import FinetuneConfig, finetune
+from de_distill.eval.report import markdown_table
+from de_distill.eval.sweep import SweepConfig, run_sweep
+from de_distill.sim.task import ALL_PAIRS
+
+SETS = ("cubes", "set1", "set2", "set3", "set4", "set5")
+
+
+def _summary(results, sets: tuple[str, ...], policy: str) -> dict:
+    """Means over sets 1-5 (or the given sets, if those are only cubes) and every cell."""
+    cells = {(c.object_set, c.pair): c.rate for c in results if c.policy == policy}
+    unseen = [p.name for p in ALL_PAIRS if p.name != "red-on-blue"]
+    shapes = [s for s in sets if s != "cubes"] or list(sets)
+    return {
+        "red_on_blue": sum(cells[s, "red-on-blue"] for s in shapes) / len(shapes),
+        "unseen_pairs": sum(cells[s, p] for s in shapes for p in unseen) / (5 * len(shapes)),
+        "cells": {f"{s}/{p}": cells[s, p] for s, p in cells},
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--policy", default="outputs/hindsight_transfer/executor/best")
+    parser.add_argument("--steps", type=int, default=100_000)
+    parser.add_argument("--sets", default=",".join(SETS))
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--work", default="outputs/finetune")
+    args = parser.parse_args()
+    sets = tuple(args.sets.split(","))
+    work = Path(args.work)
+    start = time.time()
+    run = finetune(FinetuneConfig(policy=args.policy, out=str(work / "run"), sets=sets,
+                                  steps=args.steps, eval_every=max(args.steps // 4, 1),
+                                  resume=(work / "run" / "last").exists()))
+    train_s = time.time() - start
+    before, after = f"checkpoint:{args.policy}", f"checkpoint:{run / 'best'}"
+    results = run_sweep(SweepConfig(policies=(before, after), sets=sets,
+                                    pairs=tuple(p.name for p in ALL_PAIRS),
+                                    episodes=args.eval_episodes, workers=2, seed=50_000,
+                                    out=str(work / "eval")))
+    print(markdown_table(results))
+    result = {"steps": args.steps, "finetune_s": round(train_s),
+              "eval_episodes": args.eval_episodes,
+              "before": _summary(results, sets, before), "after": _summary(results, sets, after)}
+    print(json.dumps(result))
+    b, a = result["before"], result["after"]
+    print(f"finetune ({args.steps} env steps, {train_s / 60:.0f} min): unseen pairs "
+          f"{b['unseen_pairs']:.0%} -> {a['unseen_pairs']:.0%}, red-on-blue "
+          f"{b['red_on_blue']:.0%} -> {a['red_on_blue']:.0%}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,83 @@
+"""Worker pools for collection and evaluation: local processes, or Ray actors.
+
+Both pools hand back ``concurrent.futures.Future`` objects, so callers wait on them the same
+way. On Ray each worker is a long-lived actor (its own process, environment and teacher,
+cached between calls); an actor that dies is restarted and its call retried, so a killed
+worker redoes the episode it had in flight.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from collections.abc import Callable
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from typing import Any
+
+
+class RayPool(Executor):
+    """``workers`` Ray actors behind the ``concurrent.futures.Executor`` interface.
+
+    ``address`` is a Ray cluster address (``ray://host:10001``, ``auto``) or ``local`` for a
+    cluster started here with ``workers`` CPUs. Calls go to the actor with the fewest in
+    flight; results travel back through Ray's object store.
+    """
+
+    def __init__(self, address: str, workers: int) -> None:
+        try:
+            import ray
+        except ImportError:  # pragma: no cover - ray is a dependency
+            raise ValueError("--ray needs the ray package: pip install 'ray==2.60.0'") from None
+        if not ray.is_initialized():
+            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                                      "configure_logging": False}
+            if address == "local":
+                ray.init(num_cpus=workers, **kwargs)
+            else:
+                try:
+                    ray.init(address=address, **kwargs)
+                except (ConnectionError, ValueError, RuntimeError) as exc:
+                    raise ValueError(f"cannot reach the Ray cluster at --ray {address}: "
+                                     f"{str(exc).splitlines()[0]}; start one with "
+                                     "`ray start --head` or pass --ray local") from None
+        worker = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(_Worker)
+        self._ray = ray
+        self.actors = [worker.remote() for _ in range(workers)]
+        self._in_flight = [0] * workers
+
+    def submit(self, fn: Callable, /, *args: Any, **kwargs: Any) -> Future:
+        i = min(range(len(self.actors)), key=self._in_flight.__getitem__)
+        self._in_flight[i] += 1
+        future = self.actors[i].call.remote(fn, *args, **kwargs).future()
+
+        def release(_: Future) -> None:
+            self._in_flight[i] -= 1
+
+        future.add_done_callback(release)
+        return future
+
+    def pids(self) -> list[int]:
+        """Process ids of the actors (for fault-injection tests and monitoring)."""
+        return self._ray.get([a.pid.remote() for a in self.actors])
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        for actor in self.actors:
+            self._ray.kill(actor)
+        self.actors = []
+
+
+class _Worker:
+    """A Ray actor that runs module-level functions (they cache envs and teachers)."""
+
+    def call(self, fn: Callable, *args: Any, **kwargs: Any) -> Any:
+        return fn(*args, **kwargs)
+
+    def pid(self) -> int:
+        return os.getpid()
+
+
+def make_pool(workers: int, ray_address: str = "") -> Executor:
+    """A Ray pool when ``ray_address`` is given, else ``workers`` spawned local processes."""
+    if ray_address:
+        return RayPool(ray_address, workers)
+    return ProcessPoolExecutor(max(1, workers), mp_context=mp.get_context("spawn"))
