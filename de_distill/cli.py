@@ -8,6 +8,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from de_distill.dispatcher.programs import PROGRAMS
 from de_distill.dispatcher.representations import REPRESENTATIONS
@@ -79,14 +80,21 @@ def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes
                    help="comma-separated TOP-on-BOTTOM pairs, or 'all' for the six")
     p.add_argument("--episodes", type=_positive, default=episodes, help="episodes per cell")
     p.add_argument("--workers", type=_positive, default=1, help="parallel processes")
-    p.add_argument("--ray", type=_ray_address, default="", metavar="ADDRESS",
+    p.add_argument("--ray", type=_ray_address, default=None, metavar="ADDRESS",
                    help="run the workers as Ray actors on this cluster ('local' starts one)")
     p.add_argument("--seed", type=int, default=0, help="first episode seed")
     p.add_argument("--out", type=Path, default=None, help="directory for results and videos")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: the command, the flag and its problem, where help is."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="de-distill", description=__doc__)
+    parser = _Parser(prog="de-distill", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="the whole hindsight transfer on a small default")
     demo.add_argument("--out", type=Path, default=Path("outputs/demo"), help="report directory")
@@ -119,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--image-size", type=_positive, default=64, help="camera resolution")
     co.add_argument("--successful-only", action="store_true", help="keep successful episodes")
     co.add_argument("--workers", type=_positive, default=1, help="rollout processes")
-    co.add_argument("--ray", type=_ray_address, default="", metavar="ADDRESS",
+    co.add_argument("--ray", type=_ray_address, default=None, metavar="ADDRESS",
                     help="run the workers as Ray actors on this cluster ('local' starts one)")
     co.add_argument("--seed", type=int, default=0, help="seed of the first attempt")
     co.add_argument("--resume", action="store_true", help="continue an interrupted collection")
@@ -201,7 +209,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     out = args.out or Path("outputs/eval")
     cfg = SweepConfig(policies=tuple(args.policy or ["scripted"]), sets=args.sets,
                       pairs=args.pairs, episodes=args.episodes, seed=args.seed,
-                      workers=args.workers, ray=args.ray, condition=args.condition,
+                      workers=args.workers, ray=args.ray or "", condition=args.condition,
                       program=args.program,
                       out=str(out))
     start = time.time()
@@ -229,7 +237,7 @@ def _collect(args: argparse.Namespace) -> int:
         out=str(args.out), teacher=args.teacher, sets=args.sets, task=args.task,
         episodes=args.episodes, seed=args.seed, successful_only=args.successful_only,
         use_videos=not args.images, vcodec=args.vcodec, image_size=args.image_size,
-        workers=args.workers, ray=args.ray, repo_id=args.repo_id,
+        workers=args.workers, ray=args.ray or "", repo_id=args.repo_id,
         max_attempts=args.max_attempts or 0,
         resume=args.resume,
     )
@@ -298,15 +306,27 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"dataset: {import_hdf5(args.file, args.out, use_videos=args.videos)}")
             return 0
         return _evaluate(args)
-    except (MissingMeshesError, ValueError, FileExistsError, FileNotFoundError) as exc:
-        print(f"de-distill {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except (PolicyError, RuntimeError) as exc:
-        print(f"de-distill {args.command}: error: {exc}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print(f"de-distill {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:
+        from de_distill.datasets.reading import disk_error
+
+        full = disk_error(exc)
+        if full is not None:
+            again = "again with --resume" if args.command == "collect" else "again"
+            print(f"de-distill {args.command}: error: no room to write the output "
+                  f"({full.strerror or full}); free disk space and run {again} "
+                  "(inputs and finished outputs are untouched)", file=sys.stderr)
+            return 1
+        if isinstance(exc, (MissingMeshesError, ValueError, FileExistsError,
+                            FileNotFoundError)):
+            print(f"de-distill {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+        if isinstance(exc, (PolicyError, RuntimeError, OSError)):
+            print(f"de-distill {args.command}: error: {exc}", file=sys.stderr)
+            return 1
+        raise
 
 
 if __name__ == "__main__":

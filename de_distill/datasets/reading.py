@@ -7,8 +7,11 @@ images come back as uint8 (H, W, 3).
 
 from __future__ import annotations
 
+import errno
 import functools
 import io
+import json
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +22,42 @@ from PIL import Image
 
 from de_distill.datasets.features import IMAGE_PREFIX
 from de_distill.datasets.recording import is_dataset
+
+DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EFBIG, errno.EDQUOT})
+"""Write errors that mean: no room for the output (full disk, quota, file-size limit)."""
+
+
+class DatasetCorruptError(ValueError):
+    """A dataset file is truncated or damaged."""
+
+
+def _damaged(root: Path, path: Path, exc: BaseException) -> DatasetCorruptError:
+    reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return DatasetCorruptError(f"dataset {root} is damaged: {path.relative_to(root)}: {reason}; "
+                               "restore it from a copy or collect it again")
+
+
+def check_dataset_files(root: Path) -> None:
+    """Cheap integrity checks: JSON metadata parses, parquet footers and video headers read."""
+    import av
+
+    for path in sorted((root / "meta").glob("*.json")):
+        try:
+            json.loads(path.read_text())
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise _damaged(root, path, exc) from None
+    for path in sorted(root.rglob("*.parquet")):
+        try:
+            pq.read_metadata(path)
+        except (pa.ArrowException, OSError) as exc:
+            raise _damaged(root, path, exc) from None
+    for path in sorted((root / "videos").rglob("*.mp4")):
+        try:
+            with av.open(str(path)) as container:
+                if not container.streams.video or container.streams.video[0].frames == 0:
+                    raise ValueError("no video frames")
+        except (av.FFmpegError, ValueError, OSError) as exc:
+            raise _damaged(root, path, exc) from None
 
 
 def open_dataset(path: str | Path):
@@ -31,12 +70,32 @@ def open_dataset(path: str | Path):
     if not is_dataset(root):
         raise ValueError(f"{root} is not a LeRobot dataset (no meta/info.json); "
                          "give the directory that `de-distill collect` or LeRobot wrote")
+    check_dataset_files(root)
+    hf_log = logging.getLogger("datasets")
+    level, hf_log.level = hf_log.level, logging.CRITICAL  # its error lines would duplicate ours
     try:
         return LeRobotDataset(f"local/{root.name}", root=root, video_backend="pyav")
     except Exception as exc:  # a corrupt or partial dataset: name it, no traceback
-        raise ValueError(f"cannot load the dataset in {root}: {type(exc).__name__}: {exc}"
-                         ) from None
+        disk_full = disk_error(exc)
+        if disk_full is not None:
+            raise disk_full from None
+        cause = exc
+        while cause.__context__ is not None and not isinstance(cause, pa.ArrowException):
+            cause = cause.__context__
+        raise ValueError(f"cannot load the dataset in {root}: {type(cause).__name__}: "
+                         f"{str(cause).splitlines()[0] if str(cause) else ''}; restore it "
+                         "from a copy or collect it again") from None
+    finally:
+        hf_log.setLevel(level)
 
+
+def disk_error(exc: BaseException) -> OSError | None:
+    """The disk-full or file-too-large error behind ``exc``, if any."""
+    while exc is not None:
+        if isinstance(exc, OSError) and exc.errno in DISK_FULL_ERRNOS:
+            return exc
+        exc = exc.__context__
+    return None
 
 
 @functools.lru_cache(maxsize=2)

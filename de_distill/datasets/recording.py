@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import queue
 import shutil
 from pathlib import Path
 
@@ -90,7 +91,7 @@ def _writer_process(args: tuple, inbox, outbox) -> None:
                 outbox.put(("done", str(writer.finish(message[1]))))
                 return
     except BaseException as exc:  # reported to the parent, which raises it
-        outbox.put(("error", f"{type(exc).__name__}: {exc}"))
+        outbox.put(("error", f"{type(exc).__name__}: {exc}", getattr(exc, "errno", None)))
 
 
 class BackgroundDatasetWriter:
@@ -106,24 +107,42 @@ class BackgroundDatasetWriter:
                                           self._inbox, self._outbox), daemon=True)
         self._process.start()
 
+    @staticmethod
+    def _failure(text: str, code: int | None) -> Exception:
+        message = f"dataset writer failed: {text}"
+        return OSError(code, message) if code else RuntimeError(message)
+
     def _check(self) -> None:
         if not self._outbox.empty():
-            kind, text = self._outbox.get()
-            raise RuntimeError(f"dataset writer failed: {text}")
+            raise self._failure(*self._outbox.get()[1:])
         if not self._process.is_alive():
             raise RuntimeError("dataset writer process died")
 
+    def _put(self, message: tuple) -> None:
+        """Hand a message to the writer; never block on a writer that has stopped."""
+        while True:
+            self._check()
+            try:
+                self._inbox.put(message, timeout=1.0)
+                return
+            except queue.Full:
+                continue
+
     def add_episode(self, frames: dict[str, np.ndarray], task: str, meta: dict) -> None:
-        self._check()
-        self._inbox.put(("episode", frames, task, meta))
+        self._put(("episode", frames, task, meta))
 
     def finish(self, info: dict) -> Path:
-        self._check()
-        self._inbox.put(("finish", info))
-        kind, text = self._outbox.get()
+        self._put(("finish", info))
+        while True:
+            try:
+                kind, text, *code = self._outbox.get(timeout=1.0)
+                break
+            except queue.Empty:
+                if not self._process.is_alive() and self._outbox.empty():
+                    raise RuntimeError("dataset writer process died") from None
         self._process.join()
         if kind == "error":
-            raise RuntimeError(f"dataset writer failed: {text}")
+            raise self._failure(text, *code)
         return Path(text)
 
     def close(self) -> None:
