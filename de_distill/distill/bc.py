@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from accelerate import Accelerator
 from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
@@ -258,17 +259,26 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         for group in optimizer.param_groups:
             group.setdefault("initial_lr", cfg.lr)
         schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, cosine, last_epoch=step - 1)
-    run.mkdir(parents=True, exist_ok=True)
-    (run / "train_config.json").write_text(json.dumps(asdict(cfg), indent=1))
+    # One process: a no-op. Under `accelerate launch`: data-parallel over processes (each
+    # samples its own batches); the main process evaluates, checkpoints and logs.
+    accelerator = Accelerator()
+    model, optimizer = accelerator.prepare(policy, optimizer)
+    rank, is_main = accelerator.process_index, accelerator.is_main_process
+    if is_main:
+        run.mkdir(parents=True, exist_ok=True)
+        (run / "train_config.json").write_text(json.dumps(asdict(cfg), indent=1))
     cache = FrameCache(dataset, cameras)
-    tb = SummaryWriter(run / "tb")
-    gen = torch.Generator().manual_seed(cfg.seed + step)
+    tb = SummaryWriter(run / "tb") if is_main else None
+    gen = torch.Generator().manual_seed(cfg.seed + step + 7919 * rank)
     bar = tqdm(total=total_steps, initial=step, desc=f"train {cfg.arch}", unit="step",
-               disable=not progress)
-    start = time.time()
+               disable=not progress or not is_main)
+    start, first_step = time.time(), step
 
     def checkpoint_and_eval() -> None:
         nonlocal best
+        if not is_main:
+            accelerator.wait_for_everyone()
+            return
         rates = evaluate(policy, sets, task, cfg.eval_episodes)
         score = float(np.mean(list(rates.values())))
         history.append({"step": step, "success": rates, "mean": score})
@@ -278,8 +288,10 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             best = score
             save_checkpoint(run / "best", policy)
         save_checkpoint(run / "last", policy, optimizer,
-                        {"step": step, "best": best, "history": history})
+                        {"step": step, "best": best, "history": history,
+                         "processes": accelerator.num_processes})
         bar.set_postfix(success=f"{score:.0%}", best=f"{best:.0%}")
+        accelerator.wait_for_everyone()
 
     dagger_done = max(0, (step - cfg.steps) // cfg.dagger_steps) if step > cfg.steps else 0
     policy.train()
@@ -287,31 +299,35 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         if step >= cfg.steps + dagger_done * cfg.dagger_steps and dagger_done < cfg.dagger_rounds:
             policy.eval()
             new = dagger_round(policy, source.get("teacher", "scripted"),
-                               tuple(source.get("sets", sets)), task,
-                               cfg.dagger_episodes, 20_000 + 1000 * dagger_done)
+                               tuple(source.get("sets", sets)), task, cfg.dagger_episodes,
+                               20_000 + 1000 * dagger_done + 100_000 * rank)
             cache.add(*new[:3])
-            tb.add_scalar("dagger/student_success", new[3], step)
-            tb.add_scalar("dagger/frames", len(cache), step)
+            if tb:
+                tb.add_scalar("dagger/student_success", new[3], step)
+                tb.add_scalar("dagger/frames", len(cache), step)
             dagger_done += 1
             policy.train()
         idx = torch.randint(0, len(cache), (cfg.batch_size,), generator=gen)
-        loss, parts = policy.forward(_batch(cache, idx, cameras, cfg.shift, gen))
+        batch = {k: v.to(accelerator.device)
+                 for k, v in _batch(cache, idx, cameras, cfg.shift, gen).items()}
+        loss, parts = model(batch)
         optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        accelerator.backward(loss)
         optimizer.step()
         schedule.step()
         step += 1
         bar.update()
-        if step % 50 == 0:
+        if tb and step % 50 == 0:
             tb.add_scalar("loss/total", loss.item(), step)
             for name, value in parts.items():
                 tb.add_scalar(f"loss/{name}", value, step)
-            tb.add_scalar("speed/samples_per_s", step * cfg.batch_size / (time.time() - start),
-                          step)
+            tb.add_scalar("speed/samples_per_s", (step - first_step) * cfg.batch_size
+                          * accelerator.num_processes / (time.time() - start), step)
         if (cfg.eval_every and step % cfg.eval_every == 0) or step == total_steps:
             policy.eval()
             checkpoint_and_eval()
             policy.train()
     bar.close()
-    tb.close()
+    if tb:
+        tb.close()
     return run

@@ -1,4 +1,7 @@
 import json
+import os
+import subprocess
+import sys
 
 import pytest
 import torch
@@ -87,3 +90,18 @@ def test_train_bad_inputs(views, tmp_path, capsys):
                  "--out", str(tmp_path / "r")]) == 2
     assert "needs raw RGB" in capsys.readouterr().err
     assert main(["train", "--dataset", str(tmp_path / "none"), "--out", str(tmp_path / "r")]) == 2
+
+
+def test_data_parallel_training_under_torchrun(views, tmp_path):
+    """`torchrun` (or `accelerate launch`) runs the same training data-parallel, unchanged."""
+    run = tmp_path / "ddp"
+    env = dict(os.environ, ACCELERATE_USE_CPU="true", OMP_NUM_THREADS="1")
+    proc = subprocess.run(
+        [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "-m",
+         "de_distill.cli", "train", "--dataset", str(views[1]), "--out", str(run),
+         "--steps", "20", "--eval-every", "20", "--eval-episodes", "1", "--batch-size", "16"],
+        env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    state = _history(run)
+    assert state["processes"] == 2 and state["step"] == 20
+    load_policy(run / "best")
