@@ -69,3 +69,10 @@ class KillOnceTeacher(Teacher):
 
 def make_kill_once():
     return KillOnceTeacher()
+
+
+def load_idle(target, **kwargs):
+    """A ``PREFIX:PATH`` loader (entry-point group ``de_distill.teacher_loaders``)."""
+    teacher = IdleTeacher()
+    teacher.source = target
+    return teacher
