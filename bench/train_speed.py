@@ -3,7 +3,8 @@
     python bench/train_speed.py [--steps 60] [--batch-size 256]
 
 The real training step: sample from the in-memory uint8 cache, random shift, forward,
-backward, AdamW. Prints one JSON object and a one-line summary.
+backward, AdamW; without augmentation, and with NCHW (instead of channels-last) convolutions
+side by side. Prints one JSON object and a one-line summary.
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ def main() -> None:
     optimizer = torch.optim.AdamW(policy.parameters(), 1e-3)
     gen = torch.Generator().manual_seed(0)
     rates = {}
-    for shift in (0, 3):
+    for shift, channels_last in ((0, True), (3, True), (3, False)):
+        policy.net.channels_last = channels_last
         for i in range(args.steps + 5):
             if i == 5:
                 start = time.perf_counter()
@@ -44,13 +46,15 @@ def main() -> None:
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
-        rates[shift] = args.steps * args.batch_size / (time.perf_counter() - start)
-    result = {"samples_per_s": round(rates[3], 1), "samples_per_s_no_augmentation":
-              round(rates[0], 1), "batch_size": args.batch_size, "threads": args.threads,
+        rates[shift, channels_last] = args.steps * args.batch_size / (time.perf_counter() - start)
+    result = {"samples_per_s": round(rates[3, True], 1), "samples_per_s_no_augmentation":
+              round(rates[0, True], 1), "samples_per_s_nchw": round(rates[3, False], 1),
+              "batch_size": args.batch_size, "threads": args.threads,
               "parameters": sum(p.numel() for p in policy.parameters())}
     print(json.dumps(result))
-    print(f"bc: {rates[3]:.0f} samples/s with random shift ({rates[0]:.0f} without), "
-          f"batch {args.batch_size}, {args.threads} threads")
+    print(f"bc: {rates[3, True]:.0f} samples/s with random shift ({rates[0, True]:.0f} without, "
+          f"{rates[3, False]:.0f} with NCHW convolutions), batch {args.batch_size}, "
+          f"{args.threads} threads")
 
 
 if __name__ == "__main__":

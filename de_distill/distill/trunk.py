@@ -34,6 +34,9 @@ class StudentNet(nn.Module):
                  embedding_dim: int, hidden_dim: int) -> None:
         super().__init__()
         self.cameras = cameras
+        self.channels_last = True
+        """Run the convolutions on NHWC activations: the same numbers, ~1.8x faster forward
+        and backward on CPU at these small widths (bench/train_speed.py compares)."""
         self.stem = nn.Conv2d(3, channels[0], 3, stride=2, padding=1)
         blocks, c = [], channels[0]
         for c_next in channels:
@@ -52,6 +55,8 @@ class StudentNet(nn.Module):
         """Per-camera embeddings concatenated: (B, cameras * embedding_dim)."""
         b = images.shape[0]
         x = images.flatten(0, 1)
+        if self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
         x = self.blocks(torch.relu(self.stem(x)))
         return self.project(x.flatten(1)).reshape(b, -1)
 
