@@ -172,6 +172,15 @@ def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...
     return np.stack(images), np.stack(states), np.stack(actions), wins / episodes
 
 
+def _save_round(path: Path, images: np.ndarray, state: np.ndarray, action: np.ndarray) -> None:
+    """One DAgger round's relabelled frames, written atomically."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".partial")
+    with open(tmp, "wb") as f:
+        np.savez(f, images=images, state=state, action=action)
+    tmp.replace(path)
+
+
 def save_checkpoint(path: Path, policy: ExecutorPolicy, optimizer=None,
                     state: dict | None = None,
                     extra: dict[str, torch.Tensor] | None = None) -> None:
@@ -293,7 +302,14 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         bar.set_postfix(success=f"{score:.0%}", best=f"{best:.0%}")
         accelerator.wait_for_everyone()
 
-    dagger_done = max(0, (step - cfg.steps) // cfg.dagger_steps) if step > cfg.steps else 0
+    # DAgger rounds are kept on disk (one file per round and process), so a resumed run
+    # trains on the same relabelled frames and goes on with the next round.
+    dagger_dir = run / "dagger"
+    dagger_done = 0
+    while (dagger_dir / f"round_{dagger_done}_rank{rank}.npz").is_file():
+        with np.load(dagger_dir / f"round_{dagger_done}_rank{rank}.npz") as saved:
+            cache.add(saved["images"], saved["state"], saved["action"])
+        dagger_done += 1
     policy.train()
     while step < total_steps:
         if step >= cfg.steps + dagger_done * cfg.dagger_steps and dagger_done < cfg.dagger_rounds:
@@ -302,6 +318,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                                tuple(source.get("sets", sets)), task, cfg.dagger_episodes,
                                20_000 + 1000 * dagger_done + 100_000 * rank)
             cache.add(*new[:3])
+            _save_round(dagger_dir / f"round_{dagger_done}_rank{rank}.npz", *new[:3])
             if tb:
                 tb.add_scalar("dagger/student_success", new[3], step)
                 tb.add_scalar("dagger/frames", len(cache), step)

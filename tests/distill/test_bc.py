@@ -3,6 +3,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import torch
 
@@ -79,6 +80,16 @@ def test_dagger_grows_the_dataset(views, tmp_path):
                 ["length"] for i in range(2))
     assert events["dagger/frames"][0] > total
     assert _history(run)["step"] == 30
+    # Rounds are kept on disk: a resumed run reloads round 0 and goes on with round 1.
+    round0 = run / "dagger" / "round_0_rank0.npz"
+    kept = round0.read_bytes()
+    with np.load(round0) as saved:
+        assert len(saved["action"]) == events["dagger/frames"][0] - total
+    train(TrainConfig(dataset=str(rendered), out=str(run), steps=20, batch_size=16,
+                      eval_every=0, eval_episodes=1, dagger_rounds=2, dagger_episodes=1,
+                      dagger_steps=10, resume=True), progress=False)
+    assert round0.read_bytes() == kept and (run / "dagger" / "round_1_rank0.npz").is_file()
+    assert _history(run)["step"] == 40
 
 
 def test_train_bad_inputs(views, tmp_path, capsys):
