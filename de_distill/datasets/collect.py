@@ -129,8 +129,9 @@ def run_attempt(cfg: CollectConfig, attempt: int, staging_root: str) -> dict:
     return _stage(Staging(Path(staging_root)), *rollout_attempt(cfg, attempt))
 
 
-def _stage(staging: Staging, meta: EpisodeMeta, frames: dict | None) -> dict:
-    staging.write(meta, frames)
+def _stage(staging: Staging, meta: EpisodeMeta, frames: dict | None,
+           compress: bool = True) -> dict:
+    staging.write(meta, frames, compress)
     return asdict(meta) | {"kept": frames is not None}
 
 
@@ -179,6 +180,7 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
     bar = tqdm(total=cfg.episodes, desc=f"collect {cfg.teacher}", unit="ep", disable=not progress)
     written, next_write, next_attempt = 0, 0, 0
     in_flight: dict[Future, int] = {}
+    in_memory: dict[int, dict] = {}  # episodes received from Ray workers, not yet written
     with make_pool(cfg.workers, cfg.ray) as pool:
         try:
             while True:
@@ -186,7 +188,8 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
                 while next_write in done and written < cfg.episodes:
                     meta = done[next_write]
                     if meta["kept"]:
-                        writer.add_episode(staging.frames(next_write), meta["task"], meta)
+                        frames = in_memory.pop(next_write, None) or staging.frames(next_write)
+                        writer.add_episode(frames, meta["task"], meta)
                         written += 1
                         bar.update()
                     next_write += 1
@@ -211,7 +214,13 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
                 finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
                 for future in finished:
                     in_flight.pop(future)
-                    meta = _stage(staging, *future.result()) if cfg.ray else future.result()
+                    if cfg.ray:  # staged here, uncompressed: this process is the writer
+                        episode, frames = future.result()
+                        meta = _stage(staging, episode, frames, compress=False)
+                        if frames is not None:
+                            in_memory[episode.attempt] = frames
+                    else:
+                        meta = future.result()
                     done[meta["attempt"]] = meta
                 successes = [m["success"] for m in done.values()]
                 bar.set_postfix(success=f"{np.mean(successes):.0%}", attempts=len(done))

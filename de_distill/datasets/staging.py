@@ -41,12 +41,16 @@ class Staging:
     def _path(self, attempt: int, suffix: str) -> Path:
         return self.root / f"attempt_{attempt:06d}{suffix}"
 
-    def write(self, meta: EpisodeMeta, frames: dict[str, np.ndarray] | None) -> None:
-        """Stage one attempt; ``frames`` None records a discarded attempt (metadata only)."""
+    def write(self, meta: EpisodeMeta, frames: dict[str, np.ndarray] | None,
+              compress: bool = True) -> None:
+        """Stage one attempt; ``frames`` None records a discarded attempt (metadata only).
+
+        ``compress=False`` trades disk for the CPU time of the process that stages.
+        """
         if frames is not None:
             tmp = self._path(meta.attempt, ".npz.partial")
             with open(tmp, "wb") as f:
-                np.savez_compressed(f, **frames)
+                (np.savez_compressed if compress else np.savez)(f, **frames)
                 f.flush()
                 os.fsync(f.fileno())
             tmp.replace(self._path(meta.attempt, ".npz"))
