@@ -5,8 +5,9 @@
 
 Fine-tunes ``--policy`` with PPO + BC regulariser (``de-distill finetune``) over all six
 colour pairs on ``--sets`` within a budget of ``--steps`` environment steps, then evaluates
-the policy before and after (same seeds, every pair and set). Prints one JSON object and a
-one-line summary: mean success on the five pairs the BC student never saw, red-on-blue.
+the policy before, the best checkpoint and the last one (same seeds, every pair and set).
+Prints one JSON object and a one-line summary: mean success on the five pairs the BC
+student never saw, and on red-on-blue.
 """
 
 from __future__ import annotations
@@ -52,19 +53,22 @@ def main() -> None:
                                   resume=(work / "run" / "last").exists()))
     train_s = time.time() - start
     before, after = f"checkpoint:{args.policy}", f"checkpoint:{run / 'best'}"
-    results = run_sweep(SweepConfig(policies=(before, after), sets=sets,
+    final = f"checkpoint:{run / 'last'}"
+    results = run_sweep(SweepConfig(policies=(before, after, final), sets=sets,
                                     pairs=tuple(p.name for p in ALL_PAIRS),
                                     episodes=args.eval_episodes, workers=2, seed=50_000,
                                     out=str(work / "eval")))
     print(markdown_table(results))
     result = {"steps": args.steps, "finetune_s": round(train_s),
               "eval_episodes": args.eval_episodes,
-              "before": _summary(results, sets, before), "after": _summary(results, sets, after)}
+              "before": _summary(results, sets, before), "after": _summary(results, sets, after),
+              "final": _summary(results, sets, final)}
     print(json.dumps(result))
-    b, a = result["before"], result["after"]
+    b, a, f = result["before"], result["after"], result["final"]
     print(f"finetune ({args.steps} env steps, {train_s / 60:.0f} min): unseen pairs "
-          f"{b['unseen_pairs']:.0%} -> {a['unseen_pairs']:.0%}, red-on-blue "
-          f"{b['red_on_blue']:.0%} -> {a['red_on_blue']:.0%}")
+          f"{b['unseen_pairs']:.0%} -> best {a['unseen_pairs']:.0%} / last "
+          f"{f['unseen_pairs']:.0%}, red-on-blue {b['red_on_blue']:.0%} -> best "
+          f"{a['red_on_blue']:.0%} / last {f['red_on_blue']:.0%}")
 
 
 if __name__ == "__main__":

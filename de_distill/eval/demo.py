@@ -33,9 +33,9 @@ class DemoConfig:
     """Teacher spec (the shipped monolithic red-on-blue policy)."""
     sets: tuple[str, ...] = ("cubes",)
     """Object sets of collection and evaluation."""
-    episodes: int = 40
+    episodes: int = 60
     """Teacher episodes to keep (successful ones)."""
-    steps: int = 2000
+    steps: int = 4000
     """Behaviour-cloning steps of the executor."""
     batch_size: int = 128
     """Behaviour-cloning batch size."""
