@@ -149,3 +149,7 @@ class BackgroundDatasetWriter:
         if self._process.is_alive():
             self._process.kill()
             self._process.join()
+        # Episodes still buffered for a writer that is gone must not hold up our exit
+        # (a Queue's feeder thread otherwise waits forever to flush them).
+        self._inbox.cancel_join_thread()
+        self._inbox.close()
