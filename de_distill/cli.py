@@ -73,6 +73,11 @@ def _ray_address(value: str) -> str:
                                      "HOST:PORT or ray://HOST:PORT")
 
 
+def _add_ray_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--ray", type=_ray_address, default=None, metavar="ADDRESS",
+                   help="run the workers as Ray actors on this cluster ('local' starts one)")
+
+
 def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes: int) -> None:
     p.add_argument("--sets", type=_sets, default=_sets(sets),
                    help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
@@ -80,8 +85,7 @@ def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes
                    help="comma-separated TOP-on-BOTTOM pairs, or 'all' for the six")
     p.add_argument("--episodes", type=_positive, default=episodes, help="episodes per cell")
     p.add_argument("--workers", type=_positive, default=1, help="parallel processes")
-    p.add_argument("--ray", type=_ray_address, default=None, metavar="ADDRESS",
-                   help="run the workers as Ray actors on this cluster ('local' starts one)")
+    _add_ray_flag(p)
     p.add_argument("--seed", type=int, default=0, help="first episode seed")
     p.add_argument("--out", type=Path, default=None, help="directory for results and videos")
 
@@ -127,8 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--image-size", type=_positive, default=64, help="camera resolution")
     co.add_argument("--successful-only", action="store_true", help="keep successful episodes")
     co.add_argument("--workers", type=_positive, default=1, help="rollout processes")
-    co.add_argument("--ray", type=_ray_address, default=None, metavar="ADDRESS",
-                    help="run the workers as Ray actors on this cluster ('local' starts one)")
+    _add_ray_flag(co)
     co.add_argument("--seed", type=int, default=0, help="seed of the first attempt")
     co.add_argument("--resume", action="store_true", help="continue an interrupted collection")
     co.add_argument("--max-attempts", type=_positive, default=None,

@@ -9,7 +9,6 @@ worker redoes the episode it had in flight.
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
 from collections.abc import Callable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from typing import Any
@@ -56,10 +55,6 @@ class RayPool(Executor):
         future.add_done_callback(release)
         return future
 
-    def pids(self) -> list[int]:
-        """Process ids of the actors (for fault-injection tests and monitoring)."""
-        return self._ray.get([a.pid.remote() for a in self.actors])
-
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         for actor in self.actors:
             self._ray.kill(actor)
@@ -71,9 +66,6 @@ class _Worker:
 
     def call(self, fn: Callable, *args: Any, **kwargs: Any) -> Any:
         return fn(*args, **kwargs)
-
-    def pid(self) -> int:
-        return os.getpid()
 
 
 def make_pool(workers: int, ray_address: str = "") -> Executor:

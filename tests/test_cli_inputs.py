@@ -92,7 +92,6 @@ FLAGS = [
     ("demo", "--episodes", NOT_POSITIVE), ("demo", "--steps", NOT_POSITIVE),
     ("demo", "--eval-episodes", NOT_POSITIVE),
 ]
-TRIED = {"inputs": 0}
 
 
 @pytest.fixture(scope="module")
@@ -128,7 +127,6 @@ def test_malformed_flag_values_exit_2_in_one_line(inputs, command, flag, values,
         argv = [command, *(a.format(out=out, src=src) for a in REQUIRED[command]),
                 f"{flag}={value}"]
         code, err = _run(argv)
-        TRIED["inputs"] += 1
         lines = err.strip().splitlines()
         assert code == 2, (argv, err)
         assert len(lines) == 1 and lines[0].startswith(f"de-distill {command}: error:"), err

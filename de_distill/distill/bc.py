@@ -304,10 +304,12 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
 
     # DAgger rounds are kept on disk (one file per round and process), so a resumed run
     # trains on the same relabelled frames and goes on with the next round.
-    dagger_dir = run / "dagger"
+    def round_file(k: int) -> Path:
+        return run / "dagger" / f"round_{k}_rank{rank}.npz"
+
     dagger_done = 0
-    while (dagger_dir / f"round_{dagger_done}_rank{rank}.npz").is_file():
-        with np.load(dagger_dir / f"round_{dagger_done}_rank{rank}.npz") as saved:
+    while round_file(dagger_done).is_file():
+        with np.load(round_file(dagger_done)) as saved:
             cache.add(saved["images"], saved["state"], saved["action"])
         dagger_done += 1
     policy.train()
@@ -318,7 +320,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                                tuple(source.get("sets", sets)), task, cfg.dagger_episodes,
                                20_000 + 1000 * dagger_done + 100_000 * rank)
             cache.add(*new[:3])
-            _save_round(dagger_dir / f"round_{dagger_done}_rank{rank}.npz", *new[:3])
+            _save_round(round_file(dagger_done), *new[:3])
             if tb:
                 tb.add_scalar("dagger/student_success", new[3], step)
                 tb.add_scalar("dagger/frames", len(cache), step)
