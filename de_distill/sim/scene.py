@@ -60,6 +60,11 @@ class Scene:
             for n in self.object_names
             for mid in [m.geom_dataid[self.object_geom[n]]]
         }
+        self._mesh_faces = {
+            n: m.mesh_face[m.mesh_faceadr[mid]: m.mesh_faceadr[mid] + m.mesh_facenum[mid]].copy()
+            for n in self.object_names
+            for mid in [m.geom_dataid[self.object_geom[n]]]
+        }
         # Segmentation label per geom id (+1 so that "no geom" (-1) maps to index 0).
         self._geom_label = np.zeros(m.ngeom + 1, dtype=np.uint8)
         for k, n in enumerate(self.object_names):
@@ -112,6 +117,10 @@ class Scene:
         g = self.object_geom[name]
         return self._mesh_vertices[name] @ self.data.geom_xmat[g].reshape(3, 3).T + \
             self.data.geom_xpos[g]
+
+    def object_triangles(self, name: str) -> np.ndarray:
+        """The prop's surface triangles in world coordinates, shape (F, 3 corners, 3)."""
+        return self.object_vertices(name)[self._mesh_faces[name]]
 
     def set_object_pose(self, name: str, pos: np.ndarray, quat: np.ndarray) -> None:
         adr = self.object_qpos[name]

@@ -47,6 +47,10 @@ class ExpertConfig:
     """Height of the carried object's underside above the bottom object while moving (m)."""
     place_clearance: float = 0.003
     """Gap left under the carried object when lowering it onto the bottom object (m)."""
+    slope_bias: float = 0.35
+    """Where the bottom prop's top is a ridge (no face within 18 degrees of level), the
+    fraction of the way from the ridge towards the gentler slope's centre to place TOP's
+    centre of mass (set2's b3 on its side: 64% -> 80% of those episodes, 0.2-0.4 alike)."""
     retreat_height: float = 0.12
     """Height of the TCP above the stacked object after release (m)."""
     angles: np.ndarray = field(
@@ -97,6 +101,23 @@ def plan_grasp(
     return GraspPlan(yaw, float(widths[k]), centre)
 
 
+def support_point(vertices: np.ndarray, triangles: np.ndarray, cfg: ExpertConfig) -> np.ndarray:
+    """Horizontal point of a prop's top over which to put a carried object's centre of mass.
+
+    The centre of the prop's upper part; on a ridge between two slopes (a tipped frustum),
+    biased towards the gentler slope: a prop balanced on the ridge topples either way.
+    """
+    upper = vertices[vertices[:, 2] > vertices[:, 2].max() - 0.015, :2].mean(0)
+    cross = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    area = np.linalg.norm(cross, axis=1)
+    level = cross[:, 2] / np.maximum(area, 1e-12)  # cosine of each face's tilt
+    if level.max() >= 0.95:
+        return upper
+    gentle = level >= level.max() - 0.02  # the triangles of the gentler slope
+    centre = (triangles[gentle].mean(1)[:, :2] * area[gentle, None]).sum(0) / area[gentle].sum()
+    return upper + cfg.slope_bias * (centre - upper)
+
+
 def _velocity(target: np.ndarray, tcp: np.ndarray, cfg: ExpertConfig) -> np.ndarray:
     target = np.clip(target, WORKSPACE_LOW, WORKSPACE_HIGH)
     return np.clip(cfg.gain * (target - tcp), -MAX_LINEAR_SPEED, MAX_LINEAR_SPEED) / \
@@ -124,8 +145,8 @@ def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfi
         bottom_v = scene.object_vertices(task.bottom)
         clearance = float(top_v[:, 2].min() - bottom_v[:, 2].max())
         # Centre of mass of TOP over the centre of BOTTOM's upper face: the stablest stack.
-        upper = bottom_v[bottom_v[:, 2] > bottom_v[:, 2].max() - 0.015]
-        offset = upper[:, :2].mean(0) - scene.object_com(task.top)[:2]
+        support = support_point(bottom_v, scene.object_triangles(task.bottom), cfg)
+        offset = support - scene.object_com(task.top)[:2]
         # Where the TCP must go, kept inside the workspace (the best reachable placement).
         xy = np.clip(tcp[:2] + offset, WORKSPACE_LOW[:2], WORKSPACE_HIGH[:2])
         if np.linalg.norm(xy - tcp[:2]) > cfg.place_gate:

@@ -4,7 +4,7 @@ import pytest
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.teachers import ExpertConfig, ScriptedExpert, expert_action, make_teacher
 from de_distill.teachers.rollout import run_episode
-from de_distill.teachers.scripted import plan_grasp
+from de_distill.teachers.scripted import plan_grasp, support_point
 from tests.sim.helpers import park_hand, place, settle
 
 CUBE = np.array([[x, y, z] for x in (-0.025, 0.025) for y in (-0.025, 0.025)
@@ -35,6 +35,53 @@ def test_rectangle_grasps_across_its_narrow_side():
         plan = plan_grasp(_rotated(box, 0.4), box.mean(0), yaw, ExpertConfig())
         assert plan.width == pytest.approx(0.04, abs=1e-3)
         assert plan.yaw == pytest.approx(0.4, abs=0.02)
+
+
+def _prism_triangles() -> tuple[np.ndarray, np.ndarray]:
+    """A prism along y whose top is a ridge at x = 0 between a 40-degree slope (+x side)
+    and a 70-degree one (-x side), outward-facing triangles."""
+    h = 0.06
+    left, right = -h / np.tan(np.radians(70)), h / np.tan(np.radians(40))
+    section = [np.array([left, 0.0]), np.array([right, 0.0]), np.array([0.0, h])]
+    corner = {(i, y): np.array([section[i][0], y, section[i][1]])
+              for i in range(3) for y in (-0.03, 0.03)}
+    quads = [(0, 1), (1, 2), (2, 0)]  # bottom, gentle slope, steep slope
+    triangles = []
+    for a, b in quads:  # the section runs counter-clockwise in x-z: outward normals
+        p, q, r, t = corner[a, 0.03], corner[b, 0.03], corner[b, -0.03], corner[a, -0.03]
+        triangles += [[p, q, r], [p, r, t]]
+    triangles += [[corner[0, -0.03], corner[1, -0.03], corner[2, -0.03]],
+                  [corner[0, 0.03], corner[2, 0.03], corner[1, 0.03]]]
+    triangles = np.array(triangles)
+    return np.unique(triangles.reshape(-1, 3), axis=0), triangles
+
+
+def test_support_point_is_the_top_face_centre_of_a_level_prop():
+    cube = _rotated(CUBE, 0.3) + [0.5, 0.1, 0.0]
+    top = cube[cube[:, 2] > 0.09]  # corners (-,-), (-,+), (+,-), (+,+)
+    triangles = np.array([top[[0, 3, 1]], top[[0, 2, 3]], cube[[0, 1, 2]]])  # top + a side
+    np.testing.assert_allclose(support_point(cube, triangles, ExpertConfig()), [0.5, 0.1],
+                               atol=1e-9)
+
+
+def test_support_point_leans_towards_the_gentler_slope_of_a_ridge():
+    vertices, triangles = _prism_triangles()
+    gentle_centre_x = (0.0 + 0.06 / np.tan(np.radians(40))) / 2
+    ridge = support_point(vertices, triangles, ExpertConfig(slope_bias=0.0))
+    np.testing.assert_allclose(ridge, [0.0, 0.0], atol=1e-9)
+    biased = support_point(vertices, triangles, ExpertConfig(slope_bias=0.5))
+    np.testing.assert_allclose(biased, [gentle_centre_x / 2, 0.0], atol=1e-9)
+
+
+def test_object_triangles_cover_the_prop_surface():
+    env = RGBStackingEnv(object_set="cubes", render_images=False)
+    env.reset(seed=0)
+    triangles = env.scene.object_triangles("red")
+    cross = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    area = 0.5 * np.linalg.norm(cross, axis=1).sum()
+    assert area == pytest.approx(6 * 0.05 ** 2, rel=0.02)  # a 50 mm cube's surface
+    level = cross[:, 2] / np.linalg.norm(cross, axis=1)
+    assert level.max() == pytest.approx(1.0, abs=0.05)  # a settled cube has a level top
 
 
 def test_labels_are_consistent_for_identical_looking_states():
