@@ -1,7 +1,7 @@
 """RL fine-tuning of a distilled D/E executor: success before and after, all six pairs.
 
     python bench/finetune.py [--policy outputs/hindsight_transfer/executor/best]
-        [--steps 100000] [--sets cubes,set1,...,set5] [--eval-episodes 10]
+        [--steps 100000] [--sets cubes,set1,...,set5] [--evals 2] [--eval-episodes 5]
 
 Fine-tunes ``--policy`` with PPO + BC regulariser (``de-distill finetune``) over all six
 colour pairs on ``--sets`` within a budget of ``--steps`` environment steps, then evaluates
@@ -42,14 +42,17 @@ def main() -> None:
     parser.add_argument("--policy", default="outputs/hindsight_transfer/executor/best")
     parser.add_argument("--steps", type=int, default=100_000)
     parser.add_argument("--sets", default=",".join(SETS))
-    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--evals", type=int, default=2,
+                        help="in-run evaluations after the BC policy's own (2 episodes a cell)")
+    parser.add_argument("--eval-episodes", type=int, default=5,
+                        help="episodes per cell of the sweep before/after")
     parser.add_argument("--work", default="outputs/finetune")
     args = parser.parse_args()
     sets = tuple(args.sets.split(","))
     work = Path(args.work)
     start = time.time()
     run = finetune(FinetuneConfig(policy=args.policy, out=str(work / "run"), sets=sets,
-                                  steps=args.steps, eval_every=max(args.steps // 4, 1),
+                                  steps=args.steps, eval_every=max(args.steps // args.evals, 1),
                                   resume=(work / "run" / "last").exists()))
     train_s = time.time() - start
     before, after = f"checkpoint:{args.policy}", f"checkpoint:{run / 'best'}"

@@ -1,12 +1,14 @@
 """The headline experiment: a red-on-blue teacher distilled into a D/E executor.
 
-    python bench/hindsight_transfer.py [--episodes 300] [--steps 20000] [--eval-episodes 20]
+    python bench/hindsight_transfer.py [--episodes 240] [--steps 5000] [--dagger-rounds 2]
+        [--monolithic-steps 3000] [--eval-episodes 10]
 
 Teacher = the pretrained monolithic policy. Collect its successful red-on-blue episodes on
 cubes, sets 1-5 and random training objects; render mask+edge; behaviour-clone the D/E
-executor and, on the same episodes (RGB), a monolithic student; evaluate teacher and both
-students on all six colour pairs on cubes and sets 1-5. Prints one JSON object (the table
-of every cell) and a one-line summary of the targets.
+executor (then DAgger rounds: the *teacher* relabels the executor's own red-on-blue
+rollouts) and, on the same episodes (RGB), a monolithic student; evaluate teacher and both
+students on all six colour pairs on cubes and sets 1-5 (results, heatmaps and a comparison
+plot in WORK). Prints one JSON object (every cell) and a one-line summary of the targets.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.recording import is_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.distill.bc import TrainConfig, train
-from de_distill.eval.report import markdown_table, write_results
+from de_distill.eval.report import comparison_plot, heatmaps, markdown_table, write_results
 from de_distill.eval.sweep import SweepConfig, run_sweep
 from de_distill.sim.task import ALL_PAIRS
 
@@ -30,9 +32,15 @@ SETS = ("cubes", "set1", "set2", "set3", "set4", "set5")
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--teacher", default="pretrained")
-    parser.add_argument("--episodes", type=int, default=300)
-    parser.add_argument("--steps", type=int, default=20000)
-    parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument("--episodes", type=int, default=240)
+    parser.add_argument("--steps", type=int, default=5000, help="executor BC steps")
+    parser.add_argument("--dagger-rounds", type=int, default=2,
+                        help="executor DAgger rounds (20 episodes, 1000 steps each)")
+    parser.add_argument("--monolithic-steps", type=int, default=3000,
+                        help="monolithic student BC steps (the baseline; fewer to fit the budget)")
+    parser.add_argument("--train-eval-episodes", type=int, default=4,
+                        help="episodes per set of the two in-training evaluations")
+    parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--sets", default=",".join(SETS))
     parser.add_argument("--work", default="outputs/hindsight_transfer")
     args = parser.parse_args()
@@ -48,18 +56,22 @@ def main() -> None:
     if not is_dataset(views):
         render_dataset(RenderConfig(input=str(episodes), out=str(views)))
     students = {}
+    steps = {"executor": args.steps, "monolithic": args.monolithic_steps}
     for arch, data in (("executor", views), ("monolithic", episodes)):
         run = work / arch
-        if not (run / "best").exists():
-            train(TrainConfig(dataset=str(data), out=str(run), arch=arch, steps=args.steps,
-                              eval_every=max(args.steps // 4, 1), eval_episodes=5,
-                              resume=(run / "last").exists()))
+        rounds = args.dagger_rounds if arch == "executor" else 0
+        train(TrainConfig(dataset=str(data), out=str(run), arch=arch, steps=steps[arch],
+                          eval_every=max(steps[arch] // 2, 1),
+                          eval_episodes=args.train_eval_episodes, dagger_rounds=rounds,
+                          dagger_episodes=20, resume=(run / "last").exists()))
         students[arch] = f"checkpoint:{run / 'best'}"
     results = run_sweep(SweepConfig(
         policies=(args.teacher, students["executor"], students["monolithic"]), sets=sets,
         pairs=tuple(p.name for p in ALL_PAIRS), episodes=args.eval_episodes, workers=2,
         out=str(work / "eval")))
     write_results(work, results)
+    heatmaps(work, results)
+    comparison_plot(work, results)
     table = markdown_table(results)
     rate = {(c.policy, c.object_set, c.pair): c.rate for c in results}
     de, teacher = students["executor"], args.teacher
