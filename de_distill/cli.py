@@ -12,6 +12,7 @@ from typing import NoReturn
 
 from de_distill.dispatcher.programs import PROGRAMS
 from de_distill.dispatcher.representations import REPRESENTATIONS
+from de_distill.eval.sweep import EVAL_SEED
 from de_distill.sim.env import CONDITIONS
 from de_distill.sim.objects import OBJECT_SETS, MissingMeshesError, check_object_set
 from de_distill.sim.task import ALL_PAIRS, StackTask
@@ -86,7 +87,8 @@ def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes
     p.add_argument("--episodes", type=_positive, default=episodes, help="episodes per cell")
     p.add_argument("--workers", type=_positive, default=1, help="parallel processes")
     _add_ray_flag(p)
-    p.add_argument("--seed", type=int, default=0, help="first episode seed")
+    p.add_argument("--seed", type=int, default=EVAL_SEED,
+                   help=f"first episode seed (default {EVAL_SEED}: unseen by collect and train)")
     p.add_argument("--out", type=Path, default=None, help="directory for results and videos")
 
 

@@ -1,7 +1,9 @@
 """Success sweeps of policies over object sets and colour pairs (or dispatcher programs).
 
 Every cell (policy, set, pair) runs episodes with seeds ``seed + i`` — the same initial
-states for every policy — and is cached atomically under ``out/cells/`` so that an
+states for every policy, by default disjoint from collection's seeds (0, 1, ...: a seed fixes
+the gripper pose and the object positions whatever the set) and from the seeds training uses to
+pick its best checkpoint (10000+) — and is cached atomically under ``out/cells/`` so that an
 interrupted sweep resumes without recomputing finished cells.
 """
 
@@ -31,6 +33,9 @@ PROGRAM_OBJECTS = {"two-towers": ("red", "blue", "green", "magenta"),
 """Objects each program is run with (two towers needs the four-objects scene)."""
 PROGRAM_STEPS = 300
 """Time limit per executor call in program episodes."""
+EVAL_SEED = 100_000
+"""First episode seed of a sweep by default: collection starts at 0 and training's
+checkpoint selection at 10000, and a seed fixes the initial layout whatever the object set."""
 
 
 @dataclass
@@ -45,7 +50,7 @@ class SweepConfig:
     """Colour pairs as ``TOP-on-BOTTOM`` (ignored when ``program`` is set)."""
     episodes: int = 10
     """Episodes per cell."""
-    seed: int = 0
+    seed: int = EVAL_SEED
     """Episode ``i`` of every cell uses seed ``seed + i``."""
     workers: int = 1
     """Processes running cells in parallel."""
@@ -91,6 +96,8 @@ class CellResult:
     mean_return: float
     mean_steps: float
     condition: str = "none"
+    seed: int = 0
+    """Seed of the cell's first episode."""
     rate: float = field(init=False)
     ci_low: float = field(init=False)
     ci_high: float = field(init=False)
@@ -151,7 +158,7 @@ def run_cell(cfg: SweepConfig, policy_spec: str, object_set: str, pair: str) -> 
     n = cfg.episodes
     return CellResult(policy=policy_spec, object_set=object_set, pair=pair, successes=successes,
                       episodes=n, mean_return=returns / n, mean_steps=steps / n,
-                      condition=cfg.condition)
+                      condition=cfg.condition, seed=cfg.seed)
 
 
 def _store(out: Path, cell: CellResult) -> None:
@@ -173,7 +180,8 @@ def iter_sweep(cfg: SweepConfig) -> Iterator[CellResult]:
                 path = cell_path(out, policy, object_set, pair) if out else None
                 if path is not None and path.is_file():
                     cached = CellResult.from_dict(json.loads(path.read_text()))
-                    if cached.episodes == cfg.episodes and cached.condition == cfg.condition:
+                    if (cached.episodes, cached.condition, cached.seed) == (
+                            cfg.episodes, cfg.condition, cfg.seed):
                         yield cached
                         continue
                 todo.append((policy, object_set, pair))

@@ -68,6 +68,9 @@ def test_resume_skips_finished_cells_and_seeds_repeat(tmp_path):
     fresh = run_sweep(SweepConfig(sets=("cubes",), pairs=("red-on-blue",), episodes=2),
                       progress=False)
     assert fresh[0].to_dict() == first[0].to_dict()  # identical seeds, identical results
+    other = run_sweep(SweepConfig(sets=("cubes",), pairs=("red-on-blue",), episodes=2,
+                                  seed=cfg.seed + 7, out=str(tmp_path)), progress=False)
+    assert other[0].seed == cfg.seed + 7 and other[0].mean_steps > 0  # not the seed's cache
 
 
 @pytest.mark.parametrize("program", ["two-towers", "triple-stack"])
