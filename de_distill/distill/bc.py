@@ -268,6 +268,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         for group in optimizer.param_groups:
             group.setdefault("initial_lr", cfg.lr)
         schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, cosine, last_epoch=step - 1)
+        if step >= total_steps:  # a finished run: nothing to do (no frame cache to build)
+            return run
     # One process: a no-op. Under `accelerate launch`: data-parallel over processes (each
     # samples its own batches); the main process evaluates, checkpoints and logs.
     accelerator = Accelerator()

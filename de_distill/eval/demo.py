@@ -67,10 +67,10 @@ def run_demo(cfg: DemoConfig) -> str:
         render_dataset(RenderConfig(input=str(episodes), out=str(views), backend="sim"))
     stamp("render")
     run = out / "student"
-    if not (run / "best").exists():
-        train(TrainConfig(dataset=str(views), out=str(run), steps=cfg.steps,
-                          batch_size=cfg.batch_size, eval_every=cfg.steps // 2,
-                          eval_episodes=cfg.eval_episodes, resume=(run / "last").exists()))
+    # An interrupted run resumes (best/ appears mid-run); a finished one returns at once.
+    train(TrainConfig(dataset=str(views), out=str(run), steps=cfg.steps,
+                      batch_size=cfg.batch_size, eval_every=cfg.steps // 2,
+                      eval_episodes=cfg.eval_episodes, resume=(run / "last").exists()))
     stamp("train")
     student = f"checkpoint:{run / 'best'}"
     results = run_sweep(SweepConfig(policies=(cfg.teacher, student), sets=cfg.sets,

@@ -61,6 +61,11 @@ def test_bc_lowers_the_loss_and_resumes(views, tmp_path):
     cfg.steps, cfg.resume = 90, True
     train(cfg, progress=False)
     assert _history(run)["step"] == 90 and len(_history(run)["history"]) == 3
+    # Resuming a finished run changes nothing.
+    saved = (run / "last" / "model.safetensors").read_bytes()
+    train(cfg, progress=False)
+    assert _history(run)["step"] == 90 and len(_history(run)["history"]) == 3
+    assert (run / "last" / "model.safetensors").read_bytes() == saved
 
 
 def test_dagger_grows_the_dataset(views, tmp_path):
