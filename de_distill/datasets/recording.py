@@ -31,9 +31,11 @@ class DatasetWriter:
                  use_videos: bool, vcodec: str = "h264") -> None:
         import av
         from lerobot.configs.video import RGBEncoderConfig
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+        from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
-        # Silence libx264's per-file statistics (LeRobot restores the default callback).
+        from de_distill.datasets.episode_writer import EpisodeArrayWriter
+
+        # Silence libx264's per-file statistics.
         av.logging.set_libav_level(av.logging.ERROR)
 
         if vcodec not in VIDEO_CODECS:
@@ -46,26 +48,21 @@ class DatasetWriter:
         # 4:4:4 keeps full colour resolution (colour segmentation of 64 px views needs it).
         encoder = (RGBEncoderConfig(vcodec="h264", pix_fmt="yuv444p", preset="ultrafast", crf=18)
                    if vcodec == "h264" else RGBEncoderConfig())
-        self.dataset = LeRobotDataset.create(repo_id, fps=fps, features=features, root=self.root,
-                                             use_videos=use_videos, rgb_encoder=encoder)
-        self.keys = [k for k in features]
+        meta = LeRobotDatasetMetadata.create(repo_id, fps=fps, features=features, root=self.root,
+                                             use_videos=use_videos)
+        # Whole episodes from arrays (LeRobot's per-frame path round-trips every frame as PNG).
+        self.writer = EpisodeArrayWriter(meta=meta, root=self.root, rgb_encoder=encoder,
+                                         depth_encoder=None, encoder_threads=None,
+                                         batch_encoding_size=1)
         self.episodes: list[dict] = []
 
     def add_episode(self, frames: dict[str, np.ndarray], task: str, meta: dict) -> None:
-        length = len(next(iter(frames.values())))
-        for t in range(length):
-            frame = {k: frames[k][t] for k in self.keys}
-            frame["task"] = task
-            self.dataset.add_frame(frame)
-        self.dataset.save_episode(parallel_encoding=False)
+        self.writer.save_arrays(frames, task)
         self.episodes.append(meta)
 
     def finish(self, info: dict) -> Path:
         """Finalize, write our sidecar metadata, and move the dataset into place."""
-        self.dataset.finalize()
-        scratch = self.root / "images"  # LeRobot's frame scratch space, empty once encoded
-        if scratch.is_dir() and not any(scratch.rglob("*.png")):
-            shutil.rmtree(scratch)
+        self.writer.finalize()
         sidecar = self.root / METADATA_FILE
         sidecar.write_text(json.dumps(info | {"episodes": self.episodes}, indent=1))
         if self.out.exists():
