@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -84,9 +85,6 @@ _WORKER_TEACHERS: dict[str, object] = {}
 
 def rollout_attempt(cfg: CollectConfig, attempt: int) -> tuple[EpisodeMeta, dict | None]:
     """Roll out one attempt in a worker: its metadata, and its frames if they are kept."""
-    import torch
-
-    torch.set_num_threads(1)  # batch-1 policy inference: more threads only contend
     object_set = cfg.sets[attempt % len(cfg.sets)]
     key = (object_set, cfg.image_size)
     env = _WORKER_ENVS.get(key)
@@ -95,6 +93,8 @@ def rollout_attempt(cfg: CollectConfig, attempt: int) -> tuple[EpisodeMeta, dict
     teacher = _WORKER_TEACHERS.get(cfg.teacher)
     if teacher is None:
         teacher = _WORKER_TEACHERS[cfg.teacher] = make_teacher(cfg.teacher)
+        if "torch" in sys.modules:  # a policy teacher: batch-1 inference, more threads contend
+            sys.modules["torch"].set_num_threads(1)
     teacher.bind(env)
     task = StackTask.parse(cfg.task)
     seed = cfg.seed + attempt
