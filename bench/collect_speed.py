@@ -6,7 +6,9 @@
 2. collect: the same episodes recorded as a LeRobot dataset with video (`--workers 1`:
    one rollout process, the main process writing);
 3. render: that dataset re-rendered through the dispatcher (mask+edge) with the sim and
-   color backends, end to end (read + dispatch + write).
+   color backends, end to end (read + dispatch + write);
+4. writers alone: the first episodes written again by LeRobot's per-frame API and by our
+   whole-episode writer, CPU time per frame side by side.
 Prints one JSON object and a one-line summary.
 """
 
@@ -14,13 +16,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import shutil
 import tempfile
 import time
 from pathlib import Path
 
 from de_distill.datasets.collect import CollectConfig, collect
-from de_distill.datasets.recording import read_metadata
+from de_distill.datasets.reading import open_dataset, read_episode
+from de_distill.datasets.recording import DatasetWriter, read_metadata
 from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.teachers import make_teacher
@@ -36,6 +40,42 @@ def bare_rollouts(episodes: int, sets: tuple[str, ...]) -> tuple[int, float]:
         expert.bind(env)
         frames += run_episode(env, expert, seed=attempt, task=StackTask()).steps
     return frames, time.perf_counter() - start
+
+
+def _cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def writer_cpu_per_frame(dataset: Path, work: Path, episodes: int) -> dict[str, float]:
+    """CPU ms per frame of LeRobot's per-frame writer and of ours, on the same episodes."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    source = open_dataset(dataset)
+    features = {k: {**v, "shape": tuple(v["shape"])} for k, v in source.meta.features.items()
+                if k not in ("timestamp", "frame_index", "episode_index", "index", "task_index")}
+    for v in features.values():
+        v.pop("info", None)
+    data = [{k: read_episode(source, e)[k] for k in features} for e in range(episodes)]
+    frames = sum(len(d["action"]) for d in data)
+    task = "stack red on blue"
+    start = _cpu_s()
+    lerobot = LeRobotDataset.create("local/per_frame", fps=20, features=features,
+                                    root=work / "per_frame", use_videos=True,
+                                    rgb_encoder=DatasetWriter.video_encoder("h264"))
+    for episode in data:
+        for t in range(len(episode["action"])):
+            lerobot.add_frame({k: v[t] for k, v in episode.items()} | {"task": task})
+        lerobot.save_episode(parallel_encoding=False)
+    lerobot.finalize()
+    middle = _cpu_s()
+    ours = DatasetWriter(work / "whole", "local/whole", 20, features, use_videos=True)
+    for episode in data:
+        ours.add_episode(episode, task, {})
+    ours.finish({})
+    end = _cpu_s()
+    return {"lerobot_per_frame": round((middle - start) / frames * 1000, 2),
+            "whole_episode": round((end - middle) / frames * 1000, 2)}
 
 
 def main() -> None:
@@ -57,6 +97,7 @@ def main() -> None:
             render_dataset(RenderConfig(input=str(dataset), out=str(work / backend),
                                         backend=backend), progress=False)
             render_s[backend] = time.perf_counter() - start
+        writer_ms = writer_cpu_per_frame(dataset, work, min(args.episodes, 10))
     finally:
         shutil.rmtree(work)
     result = {
@@ -65,12 +106,15 @@ def main() -> None:
         "collect_video_frames_per_s": round(frames / collect_s, 1),
         "collect_over_bare": round(bare_s / collect_s, 3),
         "render_frames_per_s": {b: round(frames / s, 1) for b, s in render_s.items()},
+        "writer_cpu_ms_per_frame": writer_ms,
     }
     print(json.dumps(result))
     print(f"collect: {result['collect_video_frames_per_s']:.0f} frames/s with video vs "
           f"{result['bare_frames_per_s']:.0f} bare ({result['collect_over_bare']:.0%}); render "
           f"sim {result['render_frames_per_s']['sim']:.0f}, color "
-          f"{result['render_frames_per_s']['color']:.0f} frames/s end to end")
+          f"{result['render_frames_per_s']['color']:.0f} frames/s end to end; writer CPU "
+          f"{writer_ms['whole_episode']} ms/frame vs LeRobot's per-frame "
+          f"{writer_ms['lerobot_per_frame']}")
 
 
 if __name__ == "__main__":

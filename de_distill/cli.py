@@ -105,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="the whole hindsight transfer on a small default")
     demo.add_argument("--out", type=Path, default=Path("outputs/demo"), help="report directory")
     demo.add_argument("--teacher", default="pretrained", help="teacher spec")
-    demo.add_argument("--episodes", type=_positive, default=60, help="teacher episodes")
+    demo.add_argument("--episodes", type=_positive, default=200, help="teacher episodes")
     demo.add_argument("--steps", type=_positive, default=4000, help="executor BC steps")
     demo.add_argument("--eval-episodes", type=_positive, default=10, help="episodes per cell")
 

@@ -30,7 +30,6 @@ class DatasetWriter:
     def __init__(self, out: Path, repo_id: str, fps: int, features: dict, *,
                  use_videos: bool, vcodec: str = "h264") -> None:
         import av
-        from lerobot.configs.video import RGBEncoderConfig
         from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
         from de_distill.datasets.episode_writer import EpisodeArrayWriter
@@ -38,16 +37,11 @@ class DatasetWriter:
         # Silence libx264's per-file statistics.
         av.logging.set_libav_level(av.logging.ERROR)
 
-        if vcodec not in VIDEO_CODECS:
-            raise ValueError(
-                f"unknown video codec {vcodec!r}; choose from {', '.join(VIDEO_CODECS)}")
+        encoder = self.video_encoder(vcodec)
         self.out = Path(out)
         self.root = partial_path(self.out)
         shutil.rmtree(self.root, ignore_errors=True)
         self.root.parent.mkdir(parents=True, exist_ok=True)
-        # 4:4:4 keeps full colour resolution (colour segmentation of 64 px views needs it).
-        encoder = (RGBEncoderConfig(vcodec="h264", pix_fmt="yuv444p", preset="ultrafast", crf=18)
-                   if vcodec == "h264" else RGBEncoderConfig())
         meta = LeRobotDatasetMetadata.create(repo_id, fps=fps, features=features, root=self.root,
                                              use_videos=use_videos)
         # Whole episodes from arrays (LeRobot's per-frame path round-trips every frame as PNG).
@@ -55,6 +49,18 @@ class DatasetWriter:
                                          depth_encoder=None, encoder_threads=None,
                                          batch_encoding_size=1)
         self.episodes: list[dict] = []
+
+    @staticmethod
+    def video_encoder(vcodec: str):
+        """LeRobot encoder settings of our camera videos."""
+        from lerobot.configs.video import RGBEncoderConfig
+
+        if vcodec not in VIDEO_CODECS:
+            raise ValueError(
+                f"unknown video codec {vcodec!r}; choose from {', '.join(VIDEO_CODECS)}")
+        # 4:4:4 keeps full colour resolution (colour segmentation of 64 px views needs it).
+        return (RGBEncoderConfig(vcodec="h264", pix_fmt="yuv444p", preset="ultrafast", crf=18)
+                if vcodec == "h264" else RGBEncoderConfig())
 
     def add_episode(self, frames: dict[str, np.ndarray], task: str, meta: dict) -> None:
         self.writer.save_arrays(frames, task)

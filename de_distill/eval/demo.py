@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from de_distill.datasets.collect import CollectConfig, collect
-from de_distill.datasets.recording import is_dataset
+from de_distill.datasets.recording import is_dataset, read_metadata
 from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.distill.bc import TrainConfig, train
 from de_distill.eval.report import comparison_plot, heatmaps, markdown_table, write_results
@@ -31,9 +31,12 @@ class DemoConfig:
     """Working and report directory."""
     teacher: str = "pretrained"
     """Teacher spec (the shipped monolithic red-on-blue policy)."""
+    collect_sets: tuple[str, ...] = ("cubes", "set1", "set2", "set3", "set4", "set5", "train")
+    """Object sets of the teacher's episodes (varied shapes: students of 160 cube-only
+    episodes never learnt when to let go, 0-10% even on red-on-blue)."""
     sets: tuple[str, ...] = ("cubes",)
-    """Object sets of collection and evaluation."""
-    episodes: int = 60
+    """Object sets of the evaluation."""
+    episodes: int = 200
     """Teacher episodes to keep (successful ones)."""
     steps: int = 4000
     """Behaviour-cloning steps of the executor."""
@@ -43,6 +46,18 @@ class DemoConfig:
     """Episodes per (policy, set, pair) cell."""
     workers: int = 2
     """Processes for collection and evaluation."""
+
+
+def _check_reusable(episodes: Path, cfg: DemoConfig) -> None:
+    """A finished stage is reused only if it was made with this configuration."""
+    made = read_metadata(episodes)
+    mine = {"teacher": cfg.teacher, "sets": list(cfg.collect_sets), "episodes": cfg.episodes}
+    theirs = {"teacher": made.get("teacher"), "sets": made.get("sets"),
+              "episodes": len(made.get("episodes", []))}
+    if mine != theirs:
+        diff = ", ".join(f"{k} {theirs[k]} (now {mine[k]})" for k in mine if mine[k] != theirs[k])
+        raise ValueError(f"{episodes.parent} holds a demo made with other settings: {diff}; "
+                         "delete it or pass --out NEW_DIR")
 
 
 def run_demo(cfg: DemoConfig) -> str:
@@ -57,8 +72,10 @@ def run_demo(cfg: DemoConfig) -> str:
 
     make_teacher(cfg.teacher)  # fail early on a missing teacher
     episodes = out / "teacher_episodes"
-    if not is_dataset(episodes):
-        collect(CollectConfig(out=str(episodes), teacher=cfg.teacher, sets=cfg.sets,
+    if is_dataset(episodes):
+        _check_reusable(episodes, cfg)
+    else:
+        collect(CollectConfig(out=str(episodes), teacher=cfg.teacher, sets=cfg.collect_sets,
                               episodes=cfg.episodes, successful_only=True, workers=cfg.workers,
                               resume=True))
     stamp("collect")
@@ -70,7 +87,8 @@ def run_demo(cfg: DemoConfig) -> str:
     # An interrupted run resumes (best/ appears mid-run); a finished one returns at once.
     train(TrainConfig(dataset=str(views), out=str(run), steps=cfg.steps,
                       batch_size=cfg.batch_size, eval_every=cfg.steps // 2,
-                      eval_episodes=cfg.eval_episodes, resume=(run / "last").exists()))
+                      eval_episodes=cfg.eval_episodes, eval_sets=cfg.sets,
+                      resume=(run / "last").exists()))
     stamp("train")
     student = f"checkpoint:{run / 'best'}"
     results = run_sweep(SweepConfig(policies=(cfg.teacher, student), sets=cfg.sets,
@@ -88,7 +106,7 @@ def run_demo(cfg: DemoConfig) -> str:
     table = markdown_table(results)
     unseen = [p.name for p in ALL_PAIRS if p.name != "red-on-blue"]
     lines = ["# de-distill demo", "", f"Teacher `{cfg.teacher}` (knows only red on blue) -> "
-             f"{cfg.episodes} episodes on {', '.join(cfg.sets)} -> D/E executor, "
+             f"{cfg.episodes} episodes on {', '.join(cfg.collect_sets)} -> D/E executor, "
              f"{cfg.steps} BC steps. {cfg.eval_episodes} episodes per cell.", "", table, ""]
     for policy_spec in (cfg.teacher, student):
         rates = [c.rate for c in results if c.policy == policy_spec and c.pair in unseen]

@@ -4,14 +4,13 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from lerobot.configs.video import RGBEncoderConfig
 from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from de_distill.datasets.episode_writer import EpisodeArrayWriter
 from de_distill.datasets.recording import DatasetWriter
 
-ENCODER = RGBEncoderConfig(vcodec="h264", pix_fmt="yuv444p", preset="ultrafast", crf=18)
+ENCODER = DatasetWriter.video_encoder("h264")
 TASK = "stack red on blue"
 
 

@@ -1,3 +1,5 @@
+import pytest
+
 from de_distill.eval.demo import DemoConfig, run_demo
 
 
@@ -14,3 +16,15 @@ def test_demo_pipeline_on_a_tiny_config(tmp_path):
     # Finished stages are reused: a second run only re-evaluates cached cells.
     assert run_demo(DemoConfig(out=str(out), teacher="scripted", episodes=2, steps=20,
                                batch_size=16, eval_episodes=1, workers=1)) == table
+
+
+def test_demo_refuses_to_reuse_a_stage_made_with_other_settings(tmp_path):
+    from de_distill.datasets.collect import CollectConfig, collect
+
+    out = tmp_path / "demo"
+    collect(CollectConfig(out=str(out / "teacher_episodes"), sets=("cubes",), episodes=1),
+            progress=False)
+    with pytest.raises(ValueError, match=r"other settings: sets \['cubes'\] \(now .*episodes 1 "
+                                         r"\(now 2\); delete it or pass --out"):
+        run_demo(DemoConfig(out=str(out), teacher="scripted", episodes=2, steps=20,
+                            batch_size=16, eval_episodes=1, workers=1))
