@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from de_distill.datasets.collect import CollectConfig, collect
+from de_distill.datasets.features import LEROBOT_COLUMNS
 from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.datasets.recording import DatasetWriter, read_metadata
 from de_distill.datasets.render import RenderConfig, render_dataset
@@ -53,7 +54,7 @@ def writer_cpu_per_frame(dataset: Path, work: Path, episodes: int) -> dict[str, 
 
     source = open_dataset(dataset)
     features = {k: {**v, "shape": tuple(v["shape"])} for k, v in source.meta.features.items()
-                if k not in ("timestamp", "frame_index", "episode_index", "index", "task_index")}
+                if k not in LEROBOT_COLUMNS}
     for v in features.values():
         v.pop("info", None)
     data = [{k: read_episode(source, e)[k] for k in features} for e in range(episodes)]

@@ -33,6 +33,8 @@ from lerobot.datasets.dataset_writer import DatasetWriter as LeRobotDatasetWrite
 from lerobot.datasets.feature_utils import get_hf_features_from_features
 from lerobot.datasets.utils import update_chunk_file_indices
 
+from de_distill.datasets.features import LEROBOT_COLUMNS
+
 VISUAL = ("image", "video")
 PNG_LEVEL = 1
 """zlib level of image features' PNG bytes (LeRobot's 6 is ~3x slower; masks stay small)."""
@@ -85,7 +87,7 @@ class EpisodeArrayWriter(LeRobotDatasetWriter):
 
     def _check_frames(self, frames: dict[str, np.ndarray], length: int) -> None:
         for key, ft in self._meta.features.items():
-            if key in ("timestamp", "frame_index", "episode_index", "index", "task_index"):
+            if key in LEROBOT_COLUMNS:
                 continue
             if key not in frames:
                 raise ValueError(f"episode lacks feature {key!r}")

@@ -12,6 +12,8 @@ REWARD = "next.reward"
 SUCCESS = "next.success"
 DONE = "next.done"
 ACTION_NAMES = ["vx", "vy", "vz", "wz", "grip"]
+LEROBOT_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+"""Columns LeRobot adds to every dataset itself."""
 METADATA_FILE = "meta/de_distill.json"
 """Our sidecar in a dataset's ``meta/``: per-episode set, seed, objects, teacher, success."""
 

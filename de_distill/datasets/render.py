@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from de_distill.datasets.features import IMAGE_PREFIX, PHYSICS, camera_names
+from de_distill.datasets.features import IMAGE_PREFIX, LEROBOT_COLUMNS, PHYSICS, camera_names
 from de_distill.datasets.reading import camera_frames, open_dataset, read_episode
 from de_distill.datasets.recording import BackgroundDatasetWriter, is_dataset, read_metadata
 from de_distill.dispatcher import Dispatcher, make_segmenter, parse_task
@@ -16,9 +16,6 @@ from de_distill.dispatcher.representations import check_representation
 from de_distill.sim.arena import SceneLayout
 from de_distill.sim.objects import object_spec
 from de_distill.sim.scene import Scene
-
-LEROBOT_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
-"""Columns LeRobot adds to every dataset itself."""
 
 
 @dataclass

@@ -44,14 +44,15 @@ class FinetuneConfig:
     sets: tuple[str, ...] = ("cubes",)
     """Object sets drawn per episode."""
     steps: int = 100_000
-    """Total environment steps (all environments together)."""
+    """Total environment steps (all environments together), rounded up to whole rollouts."""
     num_envs: int = 2
     """Environment processes (one per core)."""
-    rollout_steps: int = 128
-    """Steps per environment between updates."""
+    rollout_steps: int = 1024
+    """Steps per environment between updates (2048 samples per update with 2 envs; 128
+    gave updates too noisy to improve the policy's mean)."""
     epochs: int = 4
     """Passes over each rollout."""
-    minibatches: int = 4
+    minibatches: int = 8
     """Minibatches per pass."""
     lr: float = 3e-4
     """Adam learning rate (actor head, log-std and critic)."""
