@@ -57,7 +57,8 @@ def writer_cpu_per_frame(dataset: Path, work: Path, episodes: int) -> dict[str, 
                 if k not in LEROBOT_COLUMNS}
     for v in features.values():
         v.pop("info", None)
-    data = [{k: read_episode(source, e)[k] for k in features} for e in range(episodes)]
+    data = [{k: v for k, v in read_episode(source, e).items() if k in features}
+            for e in range(episodes)]
     frames = sum(len(d["action"]) for d in data)
     task = "stack red on blue"
     start = _cpu_s()
