@@ -5,7 +5,8 @@
 
 Fine-tunes ``--policy`` with PPO + BC regulariser (``de-distill finetune``) over all six
 colour pairs on ``--sets`` within a budget of ``--steps`` environment steps, then evaluates
-the policy before, the best checkpoint and the last one (same seeds, every pair and set).
+the policy before, the best checkpoint and the last one (once if they are the same; same
+seeds, every pair and set).
 Prints one JSON object and a one-line summary: mean success on the five pairs the BC
 student never saw, and on red-on-blue.
 """
@@ -20,6 +21,7 @@ from pathlib import Path
 from de_distill.distill.finetune import FinetuneConfig, finetune
 from de_distill.eval.report import markdown_table
 from de_distill.eval.sweep import SweepConfig, run_sweep
+from de_distill.sim.seeds import FINETUNE_SWEEP_SEED
 from de_distill.sim.task import ALL_PAIRS
 
 SETS = ("cubes", "set1", "set2", "set3", "set4", "set5")
@@ -56,11 +58,13 @@ def main() -> None:
                                   resume=(work / "run" / "last").exists()))
     train_s = time.time() - start
     before, after = f"checkpoint:{args.policy}", f"checkpoint:{run / 'best'}"
-    final = f"checkpoint:{run / 'last'}"
-    results = run_sweep(SweepConfig(policies=(before, after, final), sets=sets,
+    weights = [(run / c / "model.safetensors").read_bytes() for c in ("best", "last")]
+    final = after if weights[0] == weights[1] else f"checkpoint:{run / 'last'}"
+    results = run_sweep(SweepConfig(policies=tuple(dict.fromkeys((before, after, final))),
+                                    sets=sets,
                                     pairs=tuple(p.name for p in ALL_PAIRS),
-                                    episodes=args.eval_episodes, workers=2, seed=50_000,
-                                    out=str(work / "eval")))
+                                    episodes=args.eval_episodes, workers=2,
+                                    seed=FINETUNE_SWEEP_SEED, out=str(work / "eval")))
     print(markdown_table(results))
     result = {"steps": args.steps, "finetune_s": round(train_s),
               "eval_episodes": args.eval_episodes,

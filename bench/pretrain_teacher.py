@@ -21,6 +21,7 @@ from pathlib import Path
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.distill.bc import TrainConfig, evaluate, train
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
+from de_distill.sim.seeds import EVAL_SEED
 from de_distill.sim.task import StackTask
 
 SETS = ("cubes", "set1", "set2", "set3", "set4", "set5")
@@ -52,7 +53,7 @@ def main() -> None:
                       threads=args.threads))
     train_s = time.time() - start - collect_s
     policy = load_policy(run / "best")
-    rates = evaluate(policy, SETS, StackTask("red", "blue"), args.eval_episodes)
+    rates = evaluate(policy, SETS, StackTask("red", "blue"), args.eval_episodes, seed=EVAL_SEED)
     teacher = work / "teacher"
     shutil.rmtree(teacher, ignore_errors=True)
     policy.save_pretrained(teacher)
@@ -68,7 +69,8 @@ action) behaviour-cloned on scripted-expert episodes. It only knows "stack red o
 - **Budget:** {args.steps} AdamW steps of 256 samples, then {args.dagger_rounds} DAgger
   rounds ({args.dagger_episodes} student episodes relabelled by the expert, 1000 more steps
   each); collect {collect_s / 60:.1f} min, train {train_s / 60:.1f} min on 2 CPU cores.
-- **Success, red on blue** ({args.eval_episodes} episodes per set, seeds 10000+):
+- **Success, red on blue** ({args.eval_episodes} episodes per set, seeds
+  {EVAL_SEED}+, unseen by training's checkpoint selection):
   {', '.join(f'{s} {rates[s]:.0%}' for s in SETS)}; mean over sets 1-5 {mean15:.0%}.
 - **Reproduce:** `python bench/pretrain_teacher.py --episodes {args.episodes} --steps {args.steps}
   --dagger-rounds {args.dagger_rounds} --dagger-episodes {args.dagger_episodes}

@@ -12,9 +12,9 @@ from typing import NoReturn
 
 from de_distill.dispatcher.programs import PROGRAMS
 from de_distill.dispatcher.representations import REPRESENTATIONS
-from de_distill.eval.sweep import EVAL_SEED
 from de_distill.sim.env import CONDITIONS
 from de_distill.sim.objects import OBJECT_SETS, MissingMeshesError, check_object_set
+from de_distill.sim.seeds import EVAL_SEED
 from de_distill.sim.task import ALL_PAIRS, StackTask
 
 

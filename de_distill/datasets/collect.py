@@ -28,6 +28,7 @@ from de_distill.parallel import make_pool
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import check_object_set
+from de_distill.sim.seeds import COLLECT_SEED
 from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import act_checked
@@ -47,7 +48,7 @@ class CollectConfig:
     """Task the teacher is asked to do."""
     episodes: int = 10
     """Episodes to keep."""
-    seed: int = 0
+    seed: int = COLLECT_SEED
     """Attempt ``a`` uses seed ``seed + a``."""
     successful_only: bool = False
     """Keep only successful episodes (attempts continue until ``episodes`` are kept)."""

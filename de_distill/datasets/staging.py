@@ -31,6 +31,16 @@ class EpisodeMeta:
     length: int
 
 
+def write_npz(path: Path, arrays: dict[str, np.ndarray], compress: bool = True) -> None:
+    """Write ``arrays`` to ``path`` atomically: beside it, synced, then renamed."""
+    tmp = path.with_name(path.name + ".partial")
+    with open(tmp, "wb") as f:
+        (np.savez_compressed if compress else np.savez)(f, **arrays)
+        f.flush()
+        os.fsync(f.fileno())
+    tmp.replace(path)
+
+
 class Staging:
     """A directory of staged episodes ``attempt_XXXXXX.npz`` (+ ``.json`` metadata)."""
 
@@ -48,12 +58,7 @@ class Staging:
         ``compress=False`` trades disk for the CPU time of the process that stages.
         """
         if frames is not None:
-            tmp = self._path(meta.attempt, ".npz.partial")
-            with open(tmp, "wb") as f:
-                (np.savez_compressed if compress else np.savez)(f, **frames)
-                f.flush()
-                os.fsync(f.fileno())
-            tmp.replace(self._path(meta.attempt, ".npz"))
+            write_npz(self._path(meta.attempt, ".npz"), frames, compress)
         tmp = self._path(meta.attempt, ".json.partial")
         tmp.write_text(json.dumps(asdict(meta) | {"kept": frames is not None}))
         tmp.replace(self._path(meta.attempt, ".json"))  # the json marks the attempt as done

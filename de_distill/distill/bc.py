@@ -23,6 +23,7 @@ from tqdm import tqdm
 from de_distill.datasets.features import ACTION, STATE, camera_key
 from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.datasets.recording import read_metadata
+from de_distill.datasets.staging import write_npz
 from de_distill.distill.configuration_executor import ExecutorConfig
 from de_distill.distill.configuration_monolithic import MonolithicConfig
 from de_distill.distill.modeling_executor import ExecutorPolicy
@@ -30,6 +31,7 @@ from de_distill.distill.modeling_monolithic import MonolithicPolicy
 from de_distill.distill.policy_teacher import StudentTeacher
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.seeds import SELECTION_SEED, dagger_seed
 from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import run_episode
@@ -129,7 +131,7 @@ def _batch(cache: FrameCache, idx: torch.Tensor, cameras, shift: int, gen) -> di
 
 
 def evaluate(policy: ExecutorPolicy, sets: tuple[str, ...], task: StackTask, episodes: int,
-             seed: int = 10_000) -> dict[str, float]:
+             seed: int = SELECTION_SEED) -> dict[str, float]:
     """Closed-loop success rate per set (seeds disjoint from collection seeds)."""
     rates, threads = {}, torch.get_num_threads()
     torch.set_num_threads(1)  # batch-1 inference: more threads only contend with rendering
@@ -170,15 +172,6 @@ def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...
         wins += info["success"]
         env.close()
     return np.stack(images), np.stack(states), np.stack(actions), wins / episodes
-
-
-def _save_round(path: Path, images: np.ndarray, state: np.ndarray, action: np.ndarray) -> None:
-    """One DAgger round's relabelled frames, written atomically."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".partial")
-    with open(tmp, "wb") as f:
-        np.savez(f, images=images, state=state, action=action)
-    tmp.replace(path)
 
 
 def save_checkpoint(path: Path, policy: ExecutorPolicy, optimizer=None,
@@ -318,13 +311,15 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     while step < total_steps:
         if step >= cfg.steps + dagger_done * cfg.dagger_steps and dagger_done < cfg.dagger_rounds:
             policy.eval()
-            new = dagger_round(policy, source.get("teacher", "scripted"),
-                               tuple(source.get("sets", sets)), task, cfg.dagger_episodes,
-                               20_000 + 1000 * dagger_done + 100_000 * rank)
-            cache.add(*new[:3])
-            _save_round(round_file(dagger_done), *new[:3])
+            images, state, action, student_success = dagger_round(
+                policy, source.get("teacher", "scripted"), tuple(source.get("sets", sets)), task,
+                cfg.dagger_episodes, dagger_seed(dagger_done, rank, accelerator.num_processes))
+            cache.add(images, state, action)
+            round_file(dagger_done).parent.mkdir(parents=True, exist_ok=True)
+            write_npz(round_file(dagger_done), {"images": images, "state": state,
+                                                "action": action}, compress=False)
             if tb:
-                tb.add_scalar("dagger/student_success", new[3], step)
+                tb.add_scalar("dagger/student_success", student_success, step)
                 tb.add_scalar("dagger/frames", len(cache), step)
             dagger_done += 1
             policy.train()

@@ -134,7 +134,7 @@ def _true_next(obs: dict[str, np.ndarray], done: np.ndarray,
 
 
 def _evaluate(ac: ActorCritic, cfg: FinetuneConfig) -> dict[str, dict[str, float]]:
-    """Deterministic success per pair and set (seeds 10000+, as BC's evaluation)."""
+    """Deterministic success per pair and set (``SELECTION_SEED``+, as BC's evaluation)."""
     sets = cfg.eval_sets or cfg.sets
     return {pair: evaluate(ac.policy, sets, StackTask.parse(pair), cfg.eval_episodes)
             for pair in cfg.pairs}

@@ -1,10 +1,9 @@
 """Success sweeps of policies over object sets and colour pairs (or dispatcher programs).
 
 Every cell (policy, set, pair) runs episodes with seeds ``seed + i`` — the same initial
-states for every policy, by default disjoint from collection's seeds (0, 1, ...: a seed fixes
-the gripper pose and the object positions whatever the set) and from the seeds training uses to
-pick its best checkpoint (10000+) — and is cached atomically under ``out/cells/`` so that an
-interrupted sweep resumes without recomputing finished cells.
+states for every policy, by default ``EVAL_SEED``+, disjoint from every seed range that
+collection and training use (:mod:`de_distill.sim.seeds`) — and is cached atomically under
+``out/cells/`` so that an interrupted sweep resumes without recomputing finished cells.
 """
 
 from __future__ import annotations
@@ -24,6 +23,7 @@ from de_distill.eval.stats import wilson_interval
 from de_distill.parallel import make_pool
 from de_distill.sim.env import CONDITIONS, RGBStackingEnv
 from de_distill.sim.objects import check_object_set
+from de_distill.sim.seeds import EVAL_SEED
 from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import run_episode
@@ -33,9 +33,6 @@ PROGRAM_OBJECTS = {"two-towers": ("red", "blue", "green", "magenta"),
 """Objects each program is run with (two towers needs the four-objects scene)."""
 PROGRAM_STEPS = 300
 """Time limit per executor call in program episodes."""
-EVAL_SEED = 100_000
-"""First episode seed of a sweep by default: collection starts at 0 and training's
-checkpoint selection at 10000, and a seed fixes the initial layout whatever the object set."""
 
 
 @dataclass

@@ -1,0 +1,22 @@
+"""Episode seed ranges: a seed fixes an episode's initial layout whatever the object set, so
+each use of episodes starts its own range and no evaluation sees a layout that training saw."""
+
+COLLECT_SEED = 0
+"""Collection: attempt ``a`` uses seed ``COLLECT_SEED + a``."""
+SELECTION_SEED = 10_000
+"""In-training closed-loop checks that pick the best checkpoint (BC and fine-tuning)."""
+DAGGER_SEED = 20_000
+"""DAgger rounds: see :func:`dagger_seed`."""
+FINETUNE_SWEEP_SEED = 50_000
+"""bench/finetune.py's before/after sweep."""
+EVAL_SEED = 100_000
+"""Sweeps (``de-distill eval``) by default."""
+
+
+def dagger_seed(round_index: int, rank: int = 0, processes: int = 1) -> int:
+    """First seed of one process's DAgger round (room for 1000 episodes each, 30 in all)."""
+    slot = round_index * processes + rank
+    if slot >= 30:
+        raise ValueError(f"DAgger round {round_index} of process {rank}/{processes} would reuse "
+                         "evaluation seeds: use at most 30 rounds x processes")
+    return DAGGER_SEED + 1000 * slot
