@@ -32,6 +32,8 @@ MAX_OPENING = 0.085
 FINGER_HALF_THICKNESS = 0.004
 PAD_HALF_HEIGHT = 0.012
 """Half height of the finger pads, centred on the TCP (m)."""
+PALM_HEIGHT = 0.062
+"""Height of the palm's underside above the TCP (m): the deepest a grasp can reach."""
 
 
 @dataclass(frozen=True)
@@ -111,8 +113,8 @@ def _add_gripper(root: mjcf.RootElement) -> None:
     hand.add("freejoint", name="hand_free")
     hand.add("inertial", pos=[0, 0, 0.08], mass=0.6, diaginertia=[2e-3, 2e-3, 2e-3])
     grey = [0.2, 0.2, 0.22, 1.0]
-    hand.add("geom", name="palm", type="box", size=[0.055, 0.02, 0.012], pos=[0, 0, 0.074],
-             rgba=grey)
+    hand.add("geom", name="palm", type="box", size=[0.055, 0.02, 0.012],
+             pos=[0, 0, PALM_HEIGHT + 0.012], rgba=grey)
     hand.add("geom", name="wrist", type="cylinder", size=[0.025, 0.04], pos=[0, 0, 0.126],
              rgba=grey)
     hand.add("site", name="tcp", pos=[0, 0, 0], size=[0.004], rgba=[1, 1, 0, 0])

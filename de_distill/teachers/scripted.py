@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from de_distill.sim.arena import MAX_OPENING
+from de_distill.sim.arena import MAX_OPENING, PALM_HEIGHT
 from de_distill.sim.env import (
     MAX_LINEAR_SPEED,
     MAX_YAW_RATE,
@@ -37,6 +37,9 @@ class ExpertConfig:
     """Max horizontal error (m) of the carried object over the bottom one before lowering."""
     z_gate: float = 0.006
     """Max height error (m) at the grasp pose before closing."""
+    palm_clearance: float = 0.012
+    """Least gap between the palm and the top of an object at the grasp pose (m): a tall
+    object is grasped below its top, not pressed down by the palm."""
     approach_height: float = 0.05
     """Pre-grasp height above the grasp pose (m)."""
     max_grasp_width: float = 0.075
@@ -50,7 +53,15 @@ class ExpertConfig:
     slope_bias: float = 0.35
     """Where the bottom prop's top is a ridge (no face within 18 degrees of level), the
     fraction of the way from the ridge towards the gentler slope's centre to place TOP's
-    centre of mass (set2's b3 on its side: 64% -> 80% of those episodes, 0.2-0.4 alike)."""
+    centre of mass (set2's b3 on its side, without ``ridge_angle``: 64% -> 80% of those
+    episodes, 0.2-0.4 alike; with it, 0.35: 36/36 on 100 seeds, 0.0: 32/36)."""
+    ridge_angle: float = np.pi / 4
+    """Where the bottom prop's top is a ridge, the carried object is turned (during transport)
+    so that its sides cross the ridge at this angle, modulo 90 degrees: set to 45 degrees, a
+    corner rather than a flat side meets the gentler slope, and the object settles instead of
+    toppling off (set2's r5 on b3 on its side: 69/70 episodes vs 56/70 without turning)."""
+    ridge_yaw_gate: float = 0.05
+    """Max yaw error (rad) from that angle before lowering onto a ridge."""
     retreat_height: float = 0.12
     """Height of the TCP above the stacked object after release (m)."""
     angles: np.ndarray = field(
@@ -101,6 +112,18 @@ def plan_grasp(
     return GraspPlan(yaw, float(widths[k]), centre)
 
 
+def gentle_slope(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Where a prop's top is a ridge (no face within 18 degrees of level), the triangles of
+    its gentler slope and their areas; None for a prop with a level top."""
+    cross = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    area = np.linalg.norm(cross, axis=1)
+    level = cross[:, 2] / np.maximum(area, 1e-12)  # cosine of each face's tilt
+    if level.max() >= 0.95:
+        return None
+    gentle = level >= level.max() - 0.02
+    return triangles[gentle], area[gentle]
+
+
 def support_point(vertices: np.ndarray, triangles: np.ndarray, cfg: ExpertConfig) -> np.ndarray:
     """Horizontal point of a prop's top over which to put a carried object's centre of mass.
 
@@ -108,14 +131,26 @@ def support_point(vertices: np.ndarray, triangles: np.ndarray, cfg: ExpertConfig
     biased towards the gentler slope: a prop balanced on the ridge topples either way.
     """
     upper = vertices[vertices[:, 2] > vertices[:, 2].max() - 0.015, :2].mean(0)
-    cross = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
-    area = np.linalg.norm(cross, axis=1)
-    level = cross[:, 2] / np.maximum(area, 1e-12)  # cosine of each face's tilt
-    if level.max() >= 0.95:
+    slope = gentle_slope(triangles)
+    if slope is None:
         return upper
-    gentle = level >= level.max() - 0.02  # the triangles of the gentler slope
-    centre = (triangles[gentle].mean(1)[:, :2] * area[gentle, None]).sum(0) / area[gentle].sum()
+    faces, area = slope
+    centre = (faces.mean(1)[:, :2] * area[:, None]).sum(0) / area.sum()
     return upper + cfg.slope_bias * (centre - upper)
+
+
+def ridge_yaw(triangles: np.ndarray, yaw: float, cfg: ExpertConfig) -> float | None:
+    """Wrist yaw nearest ``yaw`` that turns a carried object's sides ``cfg.ridge_angle`` off a
+    prop's ridge (sides parallel to the gripper's fingers or across them); None without one."""
+    slope = gentle_slope(triangles)
+    if slope is None:
+        return None
+    faces = slope[0]
+    normal = np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0]).sum(0)
+    ridge = float(np.arctan2(normal[1], normal[0])) + np.pi / 2
+    yaws = ridge + cfg.ridge_angle + np.pi / 2 * np.arange(-4, 5)
+    yaws = yaws[np.abs(yaws) <= np.pi / 2]
+    return float(yaws[np.argmin(np.abs(yaws - yaw))])
 
 
 def _velocity(target: np.ndarray, tcp: np.ndarray, cfg: ExpertConfig) -> np.ndarray:
@@ -136,20 +171,28 @@ def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfi
     wz = 0.0
 
     if is_stacked(scene, task, ignore_robot=True):
-        # Release, then retreat upwards (stack-and-leave).
+        # Release, then retreat upwards (stack-and-leave) once the fingers have let go and
+        # stopped opening (wide open, or blocked by the bottom prop).
         grip = OPEN
-        target = tcp if held == task.top or opening < 0.8 * MAX_OPENING else \
+        opening_up = opening < 0.8 * MAX_OPENING and scene.opening_velocity() > 0.005
+        target = tcp if held == task.top or opening_up else \
             np.array([tcp[0], tcp[1], top_high + cfg.retreat_height])
     elif held == task.top:
         grip = CLOSE
         bottom_v = scene.object_vertices(task.bottom)
         clearance = float(top_v[:, 2].min() - bottom_v[:, 2].max())
         # Centre of mass of TOP over the centre of BOTTOM's upper face: the stablest stack.
-        support = support_point(bottom_v, scene.object_triangles(task.bottom), cfg)
+        bottom_triangles = scene.object_triangles(task.bottom)
+        support = support_point(bottom_v, bottom_triangles, cfg)
         offset = support - scene.object_com(task.top)[:2]
+        turn = ridge_yaw(bottom_triangles, yaw, cfg)
+        turned = turn is None or abs(turn - yaw) < cfg.ridge_yaw_gate
+        if turn is not None:
+            wz = float(np.clip(cfg.yaw_gain * (turn - yaw), -MAX_YAW_RATE, MAX_YAW_RATE)) / \
+                MAX_YAW_RATE
         # Where the TCP must go, kept inside the workspace (the best reachable placement).
         xy = np.clip(tcp[:2] + offset, WORKSPACE_LOW[:2], WORKSPACE_HIGH[:2])
-        if np.linalg.norm(xy - tcp[:2]) > cfg.place_gate:
+        if np.linalg.norm(xy - tcp[:2]) > cfg.place_gate or not turned:
             travel_clearance = float(top_v[:, 2].min()) - others_high
             lift = max(0.0, cfg.carry_clearance - travel_clearance)
             xy = xy if travel_clearance > 0.0 else tcp[:2]
@@ -161,7 +204,8 @@ def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfi
         plan = plan_grasp(top_v, scene.object_com(task.top), yaw, cfg)
         centre = np.clip(plan.centre, WORKSPACE_LOW[:2], WORKSPACE_HIGH[:2])
         low = float(top_v[:, 2].min())
-        grasp_z = max(min(top_high - 0.025, low + 0.025), low + 0.012, WORKSPACE_LOW[2] + 0.001)
+        grasp_z = max(min(top_high - 0.025, low + 0.025), low + 0.012,
+                      top_high - PALM_HEIGHT + cfg.palm_clearance, WORKSPACE_LOW[2] + 0.001)
         hover_z = max(grasp_z + cfg.approach_height, top_high + 0.03)
         travel_z = max(hover_z, others_high + 0.03)
         yaw_err = plan.yaw - yaw

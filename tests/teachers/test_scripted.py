@@ -4,7 +4,7 @@ import pytest
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.teachers import ExpertConfig, ScriptedExpert, expert_action, make_teacher
 from de_distill.teachers.rollout import run_episode
-from de_distill.teachers.scripted import plan_grasp, support_point
+from de_distill.teachers.scripted import plan_grasp, ridge_yaw, support_point
 from tests.sim.helpers import park_hand, place, settle
 
 CUBE = np.array([[x, y, z] for x in (-0.025, 0.025) for y in (-0.025, 0.025)
@@ -71,6 +71,34 @@ def test_support_point_leans_towards_the_gentler_slope_of_a_ridge():
     np.testing.assert_allclose(ridge, [0.0, 0.0], atol=1e-9)
     biased = support_point(vertices, triangles, ExpertConfig(slope_bias=0.5))
     np.testing.assert_allclose(biased, [gentle_centre_x / 2, 0.0], atol=1e-9)
+
+
+@pytest.mark.parametrize("prism_yaw,yaw,expected", [
+    (0.0, 0.1, np.pi / 4), (0.0, -0.2, -np.pi / 4), (0.0, 1.5, np.pi / 4),
+    (0.3, 0.1, 0.3 - np.pi / 4), (0.3, 1.5, 0.3 + np.pi / 4),
+])
+def test_ridge_yaw_turns_the_carried_sides_45_degrees_off_the_ridge(prism_yaw, yaw, expected):
+    _, triangles = _prism_triangles()  # ridge along y, turned by prism_yaw
+    turned = _rotated(triangles.reshape(-1, 3), prism_yaw).reshape(triangles.shape)
+    assert ridge_yaw(turned, yaw, ExpertConfig()) == pytest.approx(expected, abs=1e-9)
+
+
+def test_ridge_yaw_is_none_for_a_level_top():
+    cube = _rotated(CUBE, 0.3)
+    top = cube[cube[:, 2] > 0.09]
+    assert ridge_yaw(np.array([top[[0, 3, 1]], top[[0, 2, 3]]]), 0.0, ExpertConfig()) is None
+
+
+@pytest.mark.parametrize("object_set,seed", [
+    ("set2", 0), ("set2", 25),  # red on a tipped frustum's ridge: toppled off unless turned
+    ("set3", 100013),  # a standing red taller than the fingers: the palm pressed on its top
+    ("set3", 100061),  # fingers blocked by the bottom prop after release: no retreat
+])
+def test_expert_stacks_hard_layouts(object_set, seed):
+    env = RGBStackingEnv(object_set=object_set, render_images=False)
+    expert = make_teacher("scripted")
+    expert.bind(env)
+    assert run_episode(env, expert, seed=seed, task=StackTask("red", "blue")).success
 
 
 def test_object_triangles_cover_the_prop_surface():
