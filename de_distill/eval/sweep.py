@@ -8,6 +8,7 @@ collection and training use (:mod:`de_distill.sim.seeds`) — and is cached atom
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 from collections.abc import Iterator
@@ -95,6 +96,8 @@ class CellResult:
     condition: str = "none"
     seed: int = 0
     """Seed of the cell's first episode."""
+    weights: str = ""
+    """Digest of the policy's files when it was loaded from disk (:func:`weights_digest`)."""
     rate: float = field(init=False)
     ci_low: float = field(init=False)
     ci_high: float = field(init=False)
@@ -113,6 +116,24 @@ class CellResult:
 
 def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)[-80:]
+
+
+def weights_digest(spec: str) -> str:
+    """SHA-256 (16 hex digits) of the weight and config files of a policy loaded from a
+    directory (``pretrained``, ``checkpoint:PATH``, ``lerobot:PATH``, ...); "" otherwise.
+    A cached cell counts only for the files it was measured with: a checkpoint re-trained or
+    fine-tuned in place is evaluated again."""
+    if spec == "pretrained":
+        from de_distill.distill.policy_teacher import PRETRAINED_DIR as root
+    else:
+        root = Path(spec.partition(":")[2].split("#")[0])
+        if ":" not in spec or not root.is_dir():
+            return ""
+    digest = hashlib.sha256()
+    for path in sorted([*root.glob("*.safetensors"), *root.glob("*.json")]):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def cell_path(out: Path, policy: str, object_set: str, pair: str) -> Path:
@@ -170,6 +191,7 @@ def iter_sweep(cfg: SweepConfig) -> Iterator[CellResult]:
     """Yield every cell's result: cached ones first, then as computed cells finish."""
     cfg.validate()
     out = Path(cfg.out) if cfg.out else None
+    weights = {policy: weights_digest(policy) for policy in cfg.policies}
     todo = []
     for policy in cfg.policies:
         for object_set in cfg.sets:
@@ -177,25 +199,26 @@ def iter_sweep(cfg: SweepConfig) -> Iterator[CellResult]:
                 path = cell_path(out, policy, object_set, pair) if out else None
                 if path is not None and path.is_file():
                     cached = CellResult.from_dict(json.loads(path.read_text()))
-                    if (cached.episodes, cached.condition, cached.seed) == (
-                            cfg.episodes, cfg.condition, cfg.seed):
+                    if (cached.episodes, cached.condition, cached.seed, cached.weights) == (
+                            cfg.episodes, cfg.condition, cfg.seed, weights[policy]):
                         yield cached
                         continue
                 todo.append((policy, object_set, pair))
+
+    def finished(cell: CellResult) -> CellResult:
+        cell.weights = weights[cell.policy]
+        if out:
+            _store(out, cell)
+        return cell
+
     if cfg.workers <= 1 and not cfg.ray:
         for args in todo:
-            cell = run_cell(cfg, *args)
-            if out:
-                _store(out, cell)
-            yield cell
+            yield finished(run_cell(cfg, *args))
         return
     with make_pool(cfg.workers, cfg.ray) as pool:
         futures = [pool.submit(run_cell, cfg, *args) for args in todo]
         for future in as_completed(futures):
-            cell = future.result()
-            if out:
-                _store(out, cell)
-            yield cell
+            yield finished(future.result())
 
 
 def run_sweep(cfg: SweepConfig, progress: bool = True) -> list[CellResult]:

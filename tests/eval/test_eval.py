@@ -2,10 +2,13 @@ import json
 import math
 
 import pytest
+import torch
 
 from de_distill.cli import main
+from de_distill.distill.configuration_executor import ExecutorConfig
+from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.eval.stats import wilson_interval
-from de_distill.eval.sweep import SweepConfig, cell_path, run_sweep
+from de_distill.eval.sweep import SweepConfig, cell_path, run_sweep, weights_digest
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.teachers import Teacher
 from de_distill.teachers.rollout import PolicyError, run_episode
@@ -71,6 +74,25 @@ def test_resume_skips_finished_cells_and_seeds_repeat(tmp_path):
     other = run_sweep(SweepConfig(sets=("cubes",), pairs=("red-on-blue",), episodes=2,
                                   seed=cfg.seed + 7, out=str(tmp_path)), progress=False)
     assert other[0].seed == cfg.seed + 7 and other[0].mean_steps > 0  # not the seed's cache
+
+
+def test_cached_cells_are_redone_when_the_checkpoint_changes(tmp_path):
+    ckpt = tmp_path / "ckpt"
+    torch.manual_seed(0)
+    ExecutorPolicy(ExecutorConfig()).save_pretrained(ckpt)
+    spec = f"checkpoint:{ckpt}"
+    cfg = SweepConfig(policies=(spec,), sets=("cubes",), pairs=("red-on-blue",), episodes=1,
+                      out=str(tmp_path / "eval"))
+    first = run_sweep(cfg, progress=False)[0]
+    assert first.weights == weights_digest(spec) != ""
+    marker = cell_path(tmp_path / "eval", spec, "cubes", "red-on-blue")
+    cached = json.loads(marker.read_text())
+    marker.write_text(json.dumps(cached | {"mean_steps": -1.0}))
+    assert run_sweep(cfg, progress=False)[0].mean_steps == -1.0  # same weights: cached
+    torch.manual_seed(1)
+    ExecutorPolicy(ExecutorConfig()).save_pretrained(ckpt)  # re-trained in place
+    again = run_sweep(cfg, progress=False)[0]
+    assert again.mean_steps > 0 and again.weights not in ("", first.weights)
 
 
 @pytest.mark.parametrize("program", ["two-towers", "triple-stack"])
