@@ -28,6 +28,7 @@ from de_distill.distill.bc import evaluate, load_optimizer, save_checkpoint
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.policy_teacher import load_policy
 from de_distill.distill.rl_env import PRIVILEGED_NAMES, make_vector_env
+from de_distill.sim.seeds import FINETUNE_SELECTION_SEED
 from de_distill.sim.task import ALL_PAIRS, StackTask
 
 
@@ -134,10 +135,10 @@ def _true_next(obs: dict[str, np.ndarray], done: np.ndarray,
 
 
 def _evaluate(ac: ActorCritic, cfg: FinetuneConfig) -> dict[str, dict[str, float]]:
-    """Deterministic success per pair and set (``SELECTION_SEED``+, as BC's evaluation)."""
+    """Deterministic success per pair and set (``FINETUNE_SELECTION_SEED``+)."""
     sets = cfg.eval_sets or cfg.sets
-    return {pair: evaluate(ac.policy, sets, StackTask.parse(pair), cfg.eval_episodes)
-            for pair in cfg.pairs}
+    return {pair: evaluate(ac.policy, sets, StackTask.parse(pair), cfg.eval_episodes,
+                           seed=FINETUNE_SELECTION_SEED) for pair in cfg.pairs}
 
 
 def finetune(cfg: FinetuneConfig, progress: bool = True) -> Path:

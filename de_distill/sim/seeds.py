@@ -4,11 +4,14 @@ each use of episodes starts its own range and no evaluation sees a layout that t
 COLLECT_SEED = 0
 """Collection: attempt ``a`` uses seed ``COLLECT_SEED + a``."""
 SELECTION_SEED = 10_000
-"""In-training closed-loop checks that pick the best checkpoint (BC and fine-tuning)."""
+"""Behaviour cloning's closed-loop checks that pick its best checkpoint."""
 DAGGER_SEED = 20_000
 """DAgger rounds: see :func:`dagger_seed`."""
 FINETUNE_SWEEP_SEED = 50_000
 """bench/finetune.py's before/after sweep."""
+FINETUNE_SELECTION_SEED = 60_000
+"""Fine-tuning's closed-loop checks: not BC's, whose layouts the BC checkpoint was picked on
+(its score there is biased upwards, and fine-tuning would have to beat that)."""
 EVAL_SEED = 100_000
 """Sweeps (``de-distill eval``) by default."""
 

@@ -5,7 +5,7 @@ from de_distill.sim import seeds
 
 def test_ranges_are_ordered_and_disjoint():
     starts = [seeds.COLLECT_SEED, seeds.SELECTION_SEED, seeds.DAGGER_SEED,
-              seeds.FINETUNE_SWEEP_SEED, seeds.EVAL_SEED]
+              seeds.FINETUNE_SWEEP_SEED, seeds.FINETUNE_SELECTION_SEED, seeds.EVAL_SEED]
     assert starts == sorted(set(starts))
 
 
