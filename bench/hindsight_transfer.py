@@ -1,11 +1,11 @@
 """The headline experiment: a red-on-blue teacher distilled into a D/E executor.
 
-    python bench/hindsight_transfer.py [--episodes 240] [--steps 5000] [--dagger-rounds 2]
+    python bench/hindsight_transfer.py [--episodes 400] [--steps 6000] [--dagger-rounds 0]
         [--monolithic-steps 3000] [--eval-episodes 10]
 
 Teacher = the pretrained monolithic policy. Collect its successful red-on-blue episodes on
 cubes, sets 1-5 and random training objects; render mask+edge; behaviour-clone the D/E
-executor (then DAgger rounds: the *teacher* relabels the executor's own red-on-blue
+executor (optionally then DAgger rounds: the *teacher* relabels the executor's own red-on-blue
 rollouts) and, on the same episodes (RGB), a monolithic student; evaluate teacher and both
 students on all six colour pairs on cubes and sets 1-5 (results, heatmaps and a comparison
 plot in WORK). Prints one JSON object (every cell) and a one-line summary of the targets.
@@ -32,9 +32,9 @@ SETS = ("cubes", "set1", "set2", "set3", "set4", "set5")
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--teacher", default="pretrained")
-    parser.add_argument("--episodes", type=int, default=240)
-    parser.add_argument("--steps", type=int, default=5000, help="executor BC steps")
-    parser.add_argument("--dagger-rounds", type=int, default=2,
+    parser.add_argument("--episodes", type=int, default=400)
+    parser.add_argument("--steps", type=int, default=6000, help="executor BC steps")
+    parser.add_argument("--dagger-rounds", type=int, default=0,
                         help="executor DAgger rounds (20 episodes, 1000 steps each)")
     parser.add_argument("--monolithic-steps", type=int, default=3000,
                         help="monolithic student BC steps (the baseline; fewer to fit the budget)")
