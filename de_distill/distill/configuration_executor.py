@@ -35,6 +35,12 @@ class ExecutorConfig(PreTrainedConfig):
     """Dispatcher segmentation backend used when the policy acts in the simulator."""
     trained_task: str = "stack red on blue"
     """Task of the episodes it was trained on."""
+    grip_sampling: bool = False
+    """Act with a grip command drawn from Bernoulli(sigmoid(logit)) instead of ``logit > 0``
+    (from a generator re-seeded by ``reset()``: an episode still replays exactly). A logit
+    hovering near 0 can leave a thresholded gripper undecided and the policy stuck; the
+    headline BC student, 50 episodes on unseen pairs of sets 1-5: 28% thresholded, 48%
+    sampled."""
     optimizer_lr: float = 1e-3
     """AdamW learning rate (LeRobot optimizer preset)."""
     optimizer_weight_decay: float = 1e-4

@@ -27,6 +27,7 @@ class ExecutorPolicy(PreTrainedPolicy):
                               config.channels, config.embedding_dim, config.hidden_dim)
         self.register_buffer("state_mean", torch.zeros(config.state_dim))
         self.register_buffer("state_std", torch.ones(config.state_dim))
+        self._grip_generator = torch.Generator().manual_seed(0)
         if dataset_stats and "observation.state" in dataset_stats:
             self.set_state_stats(dataset_stats["observation.state"]["mean"],
                                  dataset_stats["observation.state"]["std"])
@@ -53,14 +54,20 @@ class ExecutorPolicy(PreTrainedPolicy):
     @torch.no_grad()
     def select_action(self, batch: dict, **kwargs) -> torch.Tensor:
         velocity, grip_logit = self.net(*self._inputs(batch))
-        grip = torch.where(grip_logit > 0, 1.0, -1.0).unsqueeze(1)
+        if self.config.grip_sampling:
+            draw = torch.rand(grip_logit.shape, generator=self._grip_generator)
+            close = draw < torch.sigmoid(grip_logit)
+        else:
+            close = grip_logit > 0
+        grip = torch.where(close, 1.0, -1.0).unsqueeze(1)
         return torch.cat([velocity, grip], dim=1)
 
     def predict_action_chunk(self, batch: dict, **kwargs) -> torch.Tensor:
         return self.select_action(batch).unsqueeze(1)
 
     def reset(self) -> None:
-        """Stateless between steps."""
+        """Start an episode: re-seed the grip draws (otherwise stateless between steps)."""
+        self._grip_generator.manual_seed(0)
 
     def get_optim_params(self):
         return self.parameters()

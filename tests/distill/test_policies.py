@@ -45,6 +45,25 @@ def test_save_and_from_pretrained_round_trip(tmp_path):
         load_policy(tmp_path)
 
 
+def test_grip_sampling_draws_from_the_logit_and_replays_after_reset(tmp_path):
+    torch.manual_seed(0)
+    policy = ExecutorPolicy(ExecutorConfig(grip_sampling=True))
+    with torch.no_grad():
+        policy.net.mlp[-1].bias[4] = 0.0  # grip logit ~ 0: an even draw
+        policy.net.mlp[-1].weight[4] = 0.0
+    batch = {f"observation.images.{c}": torch.zeros(1, 3, 64, 64) for c in policy.config.cameras}
+    batch["observation.state"] = torch.zeros(1, 8)
+    policy.reset()
+    grips = [float(policy.select_action(batch)[0, 4]) for _ in range(40)]
+    assert 10 < grips.count(1.0) < 30 and set(grips) == {1.0, -1.0}
+    policy.reset()
+    assert [float(policy.select_action(batch)[0, 4]) for _ in range(40)] == grips
+    policy.save_pretrained(tmp_path / "ckpt")
+    assert load_policy(tmp_path / "ckpt").config.grip_sampling
+    policy.config.grip_sampling = False
+    assert {float(policy.select_action(batch)[0, 4]) for _ in range(10)} == {-1.0}  # 0 > 0 fails
+
+
 def test_checkpoint_teacher_acts_on_every_pair(tmp_path):
     ExecutorPolicy(ExecutorConfig()).save_pretrained(tmp_path / "ckpt")
     teacher = make_teacher(f"checkpoint:{tmp_path / 'ckpt'}")
