@@ -123,11 +123,12 @@ def weights_digest(spec: str) -> str:
     directory (``pretrained``, ``checkpoint:PATH``, ``lerobot:PATH``, ...); "" otherwise.
     A cached cell counts only for the files it was measured with: a checkpoint re-trained or
     fine-tuned in place is evaluated again."""
+    _, prefixed, target = spec.partition(":")
     if spec == "pretrained":
         from de_distill.distill.policy_teacher import PRETRAINED_DIR as root
     else:
-        root = Path(spec.partition(":")[2].split("#")[0])
-        if ":" not in spec or not root.is_dir():
+        root = Path(target.split("#")[0])
+        if not prefixed or not root.is_dir():
             return ""
     digest = hashlib.sha256()
     for path in sorted([*root.glob("*.safetensors"), *root.glob("*.json")]):

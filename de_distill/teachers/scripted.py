@@ -114,14 +114,13 @@ def plan_grasp(
 
 def gentle_slope(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Where a prop's top is a ridge (no face within 18 degrees of level), the triangles of
-    its gentler slope and their areas; None for a prop with a level top."""
+    its gentler slope and their normals (length: twice the area); None for a level top."""
     cross = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
-    area = np.linalg.norm(cross, axis=1)
-    level = cross[:, 2] / np.maximum(area, 1e-12)  # cosine of each face's tilt
+    level = cross[:, 2] / np.maximum(np.linalg.norm(cross, axis=1), 1e-12)  # cos(tilt)
     if level.max() >= 0.95:
         return None
     gentle = level >= level.max() - 0.02
-    return triangles[gentle], area[gentle]
+    return triangles[gentle], cross[gentle]
 
 
 def support_point(vertices: np.ndarray, triangles: np.ndarray, cfg: ExpertConfig) -> np.ndarray:
@@ -134,7 +133,8 @@ def support_point(vertices: np.ndarray, triangles: np.ndarray, cfg: ExpertConfig
     slope = gentle_slope(triangles)
     if slope is None:
         return upper
-    faces, area = slope
+    faces, normals = slope
+    area = np.linalg.norm(normals, axis=1)
     centre = (faces.mean(1)[:, :2] * area[:, None]).sum(0) / area.sum()
     return upper + cfg.slope_bias * (centre - upper)
 
@@ -145,12 +145,15 @@ def ridge_yaw(triangles: np.ndarray, yaw: float, cfg: ExpertConfig) -> float | N
     slope = gentle_slope(triangles)
     if slope is None:
         return None
-    faces = slope[0]
-    normal = np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0]).sum(0)
+    normal = slope[1].sum(0)
     ridge = float(np.arctan2(normal[1], normal[0])) + np.pi / 2
     yaws = ridge + cfg.ridge_angle + np.pi / 2 * np.arange(-4, 5)
     yaws = yaws[np.abs(yaws) <= np.pi / 2]
     return float(yaws[np.argmin(np.abs(yaws - yaw))])
+
+
+def _yaw_rate(error: float, cfg: ExpertConfig) -> float:
+    return float(np.clip(cfg.yaw_gain * error, -MAX_YAW_RATE, MAX_YAW_RATE)) / MAX_YAW_RATE
 
 
 def _velocity(target: np.ndarray, tcp: np.ndarray, cfg: ExpertConfig) -> np.ndarray:
@@ -188,8 +191,7 @@ def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfi
         turn = ridge_yaw(bottom_triangles, yaw, cfg)
         turned = turn is None or abs(turn - yaw) < cfg.ridge_yaw_gate
         if turn is not None:
-            wz = float(np.clip(cfg.yaw_gain * (turn - yaw), -MAX_YAW_RATE, MAX_YAW_RATE)) / \
-                MAX_YAW_RATE
+            wz = _yaw_rate(turn - yaw, cfg)
         # Where the TCP must go, kept inside the workspace (the best reachable placement).
         xy = np.clip(tcp[:2] + offset, WORKSPACE_LOW[:2], WORKSPACE_HIGH[:2])
         if np.linalg.norm(xy - tcp[:2]) > cfg.place_gate or not turned:
@@ -216,7 +218,7 @@ def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfi
         at_grasp = (xy_err < cfg.xy_gate * scale and abs(yaw_err) < cfg.yaw_gate * scale
                     and abs(tcp[2] - grasp_z) < cfg.z_gate * scale)
         missed = opening < 0.005 or held is not None
-        wz = float(np.clip(cfg.yaw_gain * yaw_err, -MAX_YAW_RATE, MAX_YAW_RATE)) / MAX_YAW_RATE
+        wz = _yaw_rate(yaw_err, cfg)
         if at_grasp and not missed:
             grip = CLOSE
             target = np.array([centre[0], centre[1], grasp_z])
