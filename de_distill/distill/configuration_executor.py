@@ -35,12 +35,12 @@ class ExecutorConfig(PreTrainedConfig):
     """Dispatcher segmentation backend used when the policy acts in the simulator."""
     trained_task: str = "stack red on blue"
     """Task of the episodes it was trained on."""
-    grip_sampling: bool = False
-    """Act with a grip command drawn from Bernoulli(sigmoid(logit)) instead of ``logit > 0``
-    (from a generator re-seeded by ``reset()``: an episode still replays exactly). A logit
-    hovering near 0 can leave a thresholded gripper undecided and the policy stuck; the
+    grip_sampling: bool = True
+    """Act with a grip command drawn from Bernoulli(sigmoid(logit)) (from a generator
+    re-seeded by ``reset()``: an episode still replays exactly); ``False``: ``logit > 0``.
+    A logit hovering near 0 leaves a thresholded gripper undecided and the policy stuck; the
     headline BC student, 50 episodes on unseen pairs of sets 1-5: 28% thresholded, 48%
-    sampled."""
+    sampled. Checkpoints saved before this field existed load with this default."""
     optimizer_lr: float = 1e-3
     """AdamW learning rate (LeRobot optimizer preset)."""
     optimizer_weight_decay: float = 1e-4

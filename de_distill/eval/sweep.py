@@ -133,8 +133,20 @@ def weights_digest(spec: str) -> str:
     digest = hashlib.sha256()
     for path in sorted([*root.glob("*.safetensors"), *root.glob("*.json")]):
         digest.update(path.name.encode())
-        digest.update(path.read_bytes())
+        digest.update(_resolved_config(root) if path.name == "config.json" else path.read_bytes())
     return digest.hexdigest()[:16]
+
+
+def _resolved_config(root: Path) -> bytes:
+    """A policy's config.json as loaded, defaults filled in: a changed default of a field
+    the file lacks changes the policy's behaviour, so it must change the digest too."""
+    from lerobot.configs.policies import PreTrainedConfig
+
+    try:
+        config = PreTrainedConfig.from_pretrained(root)
+    except Exception:  # not a LeRobot config: its bytes are all there is
+        return (root / "config.json").read_bytes()
+    return json.dumps(asdict(config), sort_keys=True, default=str).encode()
 
 
 def cell_path(out: Path, policy: str, object_set: str, pair: str) -> Path:

@@ -127,3 +127,15 @@ def test_cli_unknown_policy(capsys, tmp_path):
     assert main(["eval", "--policy", "nope", "--episodes", "1", "--out", str(tmp_path)]) == 2
     assert "unknown teacher 'nope'" in capsys.readouterr().err
     assert not (tmp_path / "results.json").exists()
+
+
+def test_weights_digest_follows_the_config_as_loaded_not_its_bytes(tmp_path):
+    ExecutorPolicy(ExecutorConfig(grip_sampling=True)).save_pretrained(tmp_path / "ckpt")
+    spec = f"checkpoint:{tmp_path / 'ckpt'}"
+    explicit = weights_digest(spec)
+    config_file = tmp_path / "ckpt" / "config.json"
+    config = json.loads(config_file.read_text())
+    config_file.write_text(json.dumps({k: v for k, v in config.items() if k != "grip_sampling"}))
+    assert weights_digest(spec) == explicit  # an older file: the field takes its default
+    config_file.write_text(json.dumps(config | {"grip_sampling": False}))
+    assert weights_digest(spec) != explicit  # same weights, different behaviour
