@@ -191,6 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
     ft.add_argument("--steps", type=_positive, default=100_000, help="environment steps")
     ft.add_argument("--num-envs", type=_positive, default=2, help="environment processes")
     ft.add_argument("--bc-coef", type=float, default=1.0, help="weight of the BC regulariser")
+    ft.add_argument("--bc-grip-weight", type=float, default=0.1,
+                    help="weight of the grip-logit error inside the BC regulariser")
     ft.add_argument("--lr", type=float, default=3e-4)
     ft.add_argument("--eval-every", type=_positive, default=20_000, help="env steps")
     ft.add_argument("--eval-episodes", type=_positive, default=2, help="per pair and set")
@@ -288,7 +290,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             run = finetune(FinetuneConfig(
                 policy=str(args.policy), out=str(args.out), pairs=args.pairs, sets=args.sets,
-                steps=args.steps, num_envs=args.num_envs, bc_coef=args.bc_coef, lr=args.lr,
+                steps=args.steps, num_envs=args.num_envs, bc_coef=args.bc_coef,
+                bc_grip_weight=args.bc_grip_weight, lr=args.lr,
                 eval_every=args.eval_every, eval_episodes=args.eval_episodes, seed=args.seed,
                 resume=args.resume))
             print(f"run: {run} (best policy in {run / 'best'})")

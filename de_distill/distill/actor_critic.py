@@ -66,15 +66,11 @@ class ActorCritic(nn.Module):
         return log_prob, velocity.entropy().sum(1) + grip.entropy()
 
     @torch.no_grad()
-    def sample(self, features: torch.Tensor,
-               deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+    def sample(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Sampled actions [v(4), grip in {0, 1}] (B, 5) and their log-probabilities (B,)."""
         mean, logit = self.head(features)
-        if deterministic:
-            action = torch.cat([mean, (logit > 0).float()[:, None]], dim=1)
-        else:
-            velocity = mean + self.log_std.exp() * torch.randn_like(mean)
-            action = torch.cat([velocity, torch.bernoulli(torch.sigmoid(logit))[:, None]], 1)
+        velocity = mean + self.log_std.exp() * torch.randn_like(mean)
+        action = torch.cat([velocity, torch.bernoulli(torch.sigmoid(logit))[:, None]], 1)
         return action, self.log_prob_entropy(features, action)[0]
 
     @staticmethod
@@ -82,14 +78,15 @@ class ActorCritic(nn.Module):
         """The environment's action: velocities clipped to [-1, 1], grip {0, 1} -> {-1, +1}."""
         return torch.cat([action[:, :4].clamp(-1, 1), action[:, 4:] * 2 - 1], dim=1)
 
-    def bc_penalty(self, features: torch.Tensor) -> torch.Tensor:
-        """Mean distance to the BC policy (scalar): squared velocity-mean error plus a tenth of
-        the squared grip-logit difference. Both are exactly zero, gradients included, at the
-        BC policy, so with no RL signal the actor does not drift (a KL's rounding noise would,
-        through Adam's normalised steps)."""
+    def bc_penalty(self, features: torch.Tensor, grip_weight: float = 0.1) -> torch.Tensor:
+        """Mean distance to the BC policy (scalar): squared velocity-mean error plus
+        ``grip_weight`` times the squared grip-logit difference. Both are exactly zero,
+        gradients included, at the BC policy, so with no RL signal the actor does not drift
+        (a KL's rounding noise would, through Adam's normalised steps)."""
         mean, logit = self.head(features)
         bc_mean, bc_logit = self._split(self.bc_head(features))
-        return ((mean - bc_mean) ** 2).sum(1).mean() + 0.1 * ((logit - bc_logit) ** 2).mean()
+        return (((mean - bc_mean) ** 2).sum(1).mean()
+                + grip_weight * ((logit - bc_logit) ** 2).mean())
 
     def value(self, privileged: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
         """State value (B,) from the privileged state and proprio."""

@@ -71,6 +71,9 @@ class FinetuneConfig:
     """Weight of the entropy bonus."""
     bc_coef: float = 1.0
     """Weight of the penalty towards the BC policy (velocity and grip-logit errors)."""
+    bc_grip_weight: float = 0.1
+    """Weight of the squared grip-logit error inside that penalty, relative to the squared
+    velocity error (logits range over several units, velocities over [-1, 1])."""
     init_std: float = 0.2
     """Initial standard deviation of the velocity actions."""
     max_grad_norm: float = 0.5
@@ -80,7 +83,8 @@ class FinetuneConfig:
     max_steps: int = 400
     """Episode length."""
     eval_every: int = 20_000
-    """Environment steps between deterministic evaluations (and checkpoints)."""
+    """Environment steps between evaluations (and checkpoints): the policy acting as it is
+    saved, greedy velocities and its own grip rule (``grip_sampling``)."""
     eval_episodes: int = 2
     """Episodes per pair and evaluation set."""
     eval_sets: tuple[str, ...] = ()
@@ -135,7 +139,7 @@ def _true_next(obs: dict[str, np.ndarray], done: np.ndarray,
 
 
 def _evaluate(ac: ActorCritic, cfg: FinetuneConfig) -> dict[str, dict[str, float]]:
-    """Deterministic success per pair and set (``FINETUNE_SELECTION_SEED``+)."""
+    """Success of the saved policy per pair and set (``FINETUNE_SELECTION_SEED``+)."""
     sets = cfg.eval_sets or cfg.sets
     return {pair: evaluate(ac.policy, sets, StackTask.parse(pair), cfg.eval_episodes,
                            seed=FINETUNE_SELECTION_SEED) for pair in cfg.pairs}
@@ -242,7 +246,7 @@ def finetune(cfg: FinetuneConfig, progress: bool = True) -> Path:
                     pg = clipped_surrogate(logp - mb["logp"], a, cfg.clip)
                     vf = 0.5 * ((ac.value(mb["privileged"], mb["state"]) - mb["target"]) ** 2
                                 ).mean()
-                    bc = ac.bc_penalty(mb["feat"])
+                    bc = ac.bc_penalty(mb["feat"], cfg.bc_grip_weight)
                     loss = pg_coef * pg + cfg.vf_coef * vf - cfg.ent_coef * entropy.mean() \
                         + cfg.bc_coef * bc
                     optimizer.zero_grad(set_to_none=True)

@@ -72,6 +72,11 @@ def test_actor_log_prob_and_bc_penalty():
         for p in ac.policy.net.mlp.parameters():
             p.add_(0.05 * torch.randn_like(p))
     before = ac.bc_penalty(feat).item()
+    moved_mean, moved_logit = ac.head(feat)
+    bc_mean, bc_logit = torch.tanh(ac.bc_head(feat)[:, :4]), ac.bc_head(feat)[:, 4]
+    velocity_term = ((moved_mean - bc_mean) ** 2).sum(1).mean()
+    grip_term = ((moved_logit - bc_logit) ** 2).mean()
+    torch.testing.assert_close(ac.bc_penalty(feat, grip_weight=2.0), velocity_term + 2 * grip_term)
     optimizer = torch.optim.Adam(ac.trainable(), lr=1e-3)
     for _ in range(100):
         optimizer.zero_grad()
