@@ -3,8 +3,9 @@
     python bench/train_speed.py [--steps 60] [--batch-size 256]
 
 The real training step: sample from the in-memory uint8 cache, random shift, forward,
-backward, AdamW; without augmentation, and with NCHW (instead of channels-last) convolutions
-side by side. Prints one JSON object and a one-line summary.
+backward, AdamW; in float32 and under bfloat16 autocast (``--mixed-precision bf16``), without
+augmentation, and with NCHW (instead of channels-last) convolutions, side by side.
+Prints one JSON object and a one-line summary.
 """
 
 from __future__ import annotations
@@ -36,24 +37,27 @@ def main() -> None:
     optimizer = torch.optim.AdamW(policy.parameters(), 1e-3)
     gen = torch.Generator().manual_seed(0)
     rates = {}
-    for shift, channels_last in ((0, True), (3, True), (3, False)):
+    variants = {"fp32": (3, True, False), "bf16": (3, True, True),
+                "fp32_no_augmentation": (0, True, False), "fp32_nchw": (3, False, False)}
+    for name, (shift, channels_last, bf16) in variants.items():
         policy.net.channels_last = channels_last
         for i in range(args.steps + 5):
             if i == 5:
                 start = time.perf_counter()
             idx = torch.randint(0, n, (args.batch_size,), generator=gen)
-            loss, _ = policy.forward(_batch(cache, idx, cfg.cameras, shift, gen))
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+                loss, _ = policy.forward(_batch(cache, idx, cfg.cameras, shift, gen))
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
-        rates[shift, channels_last] = args.steps * args.batch_size / (time.perf_counter() - start)
-    result = {"samples_per_s": round(rates[3, True], 1), "samples_per_s_no_augmentation":
-              round(rates[0, True], 1), "samples_per_s_nchw": round(rates[3, False], 1),
-              "batch_size": args.batch_size, "threads": args.threads,
-              "parameters": sum(p.numel() for p in policy.parameters())}
+        rates[name] = args.steps * args.batch_size / (time.perf_counter() - start)
+    result = {f"samples_per_s_{name}": round(rate, 1) for name, rate in rates.items()} | {
+        "batch_size": args.batch_size, "threads": args.threads,
+        "parameters": sum(p.numel() for p in policy.parameters())}
     print(json.dumps(result))
-    print(f"bc: {rates[3, True]:.0f} samples/s with random shift ({rates[0, True]:.0f} without, "
-          f"{rates[3, False]:.0f} with NCHW convolutions), batch {args.batch_size}, "
+    print(f"bc: {rates['fp32']:.0f} samples/s float32, {rates['bf16']:.0f} bf16 autocast "
+          f"(random shift; {rates['fp32_no_augmentation']:.0f} float32 without, "
+          f"{rates['fp32_nchw']:.0f} with NCHW convolutions), batch {args.batch_size}, "
           f"{args.threads} threads")
 
 

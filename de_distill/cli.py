@@ -179,6 +179,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--dagger-episodes", type=_positive, default=10)
     tr.add_argument("--dagger-steps", type=_positive, default=1000)
     tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--mixed-precision", choices=("no", "bf16"), default="no",
+                    help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX)")
     tr.add_argument("--resume", action="store_true", help="continue from RUN/last")
 
     ft = sub.add_parser("finetune", help="improve an executor with RL (PPO + BC regulariser)")
@@ -282,7 +284,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 batch_size=args.batch_size, lr=args.lr, eval_every=args.eval_every,
                 eval_episodes=args.eval_episodes, eval_sets=args.eval_sets,
                 dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
-                dagger_steps=args.dagger_steps, seed=args.seed, resume=args.resume))
+                dagger_steps=args.dagger_steps, seed=args.seed,
+                mixed_precision=args.mixed_precision, resume=args.resume))
             print(f"run: {run} (best policy in {run / 'best'})")
             return 0
         if args.command == "finetune":

@@ -80,6 +80,7 @@ FLAGS = [
     ("render", "--backend", _choice(("sim", "color", "owlvit"))),
     ("render", "--task", NOT_TASK),
     ("train", "--arch", _choice(("executor", "monolithic"))),
+    ("train", "--mixed-precision", _choice(("no", "bf16"))),
     ("train", "--steps", NOT_POSITIVE), ("train", "--batch-size", NOT_POSITIVE),
     ("train", "--lr", NOT_FLOAT), ("train", "--eval-every", NOT_INT),
     ("train", "--eval-episodes", NOT_POSITIVE), ("train", "--eval-sets", NOT_SETS),

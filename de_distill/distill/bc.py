@@ -38,6 +38,8 @@ from de_distill.teachers.rollout import run_episode
 
 ARCHS = {"executor": (ExecutorConfig, ExecutorPolicy), "monolithic": (MonolithicConfig,
                                                                      MonolithicPolicy)}
+MIXED_PRECISION = ("no", "bf16")
+"""Values of ``TrainConfig.mixed_precision``."""
 
 
 @dataclass
@@ -78,6 +80,10 @@ class TrainConfig:
     """Seed of initialisation, sampling and augmentation."""
     threads: int = 2
     """Torch intra-op threads."""
+    mixed_precision: str = "no"
+    """``bf16``: run the forward pass under bfloat16 autocast (Accelerate's mixed precision;
+    weights and optimiser stay float32) - ~1.5x the samples/s on CPUs with AMX/AVX512-BF16
+    (bench/train_speed.py), slower on CPUs without; ``no``: float32."""
     resume: bool = False
     """Continue from ``last/``."""
     channels: tuple[int, ...] = (8, 16, 32)
@@ -116,12 +122,12 @@ def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> 
         return images
     b, c, ch, h, w = images.shape
     padded = torch.nn.functional.pad(images.reshape(b, c * ch, h, w), (pad,) * 4)
-    oy = torch.randint(0, 2 * pad + 1, (b,), generator=generator)
-    ox = torch.randint(0, 2 * pad + 1, (b,), generator=generator)
-    rows = (oy[:, None] + torch.arange(h))[:, :, None]
-    cols = (ox[:, None] + torch.arange(w))[:, None, :]
-    out = padded[torch.arange(b)[:, None, None], :, rows, cols]  # (B, H, W, C)
-    return out.permute(0, 3, 1, 2).reshape(b, c, ch, h, w)
+    oy = torch.randint(0, 2 * pad + 1, (b,), generator=generator).tolist()
+    ox = torch.randint(0, 2 * pad + 1, (b,), generator=generator).tolist()
+    out = torch.empty_like(padded[:, :, :h, :w], memory_format=torch.contiguous_format)
+    for i in range(b):  # one slice copy per sample: ~3x faster than a gather on CPU
+        out[i] = padded[i, :, oy[i]:oy[i] + h, ox[i]:ox[i] + w]
+    return out.reshape(b, c, ch, h, w)
 
 
 def _batch(cache: FrameCache, idx: torch.Tensor, cameras, shift: int, gen) -> dict:
@@ -220,6 +226,9 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
 
     if cfg.arch not in ARCHS:
         raise ValueError(f"unknown --arch {cfg.arch!r}; choose from {', '.join(ARCHS)}")
+    if cfg.mixed_precision not in MIXED_PRECISION:
+        raise ValueError(f"unknown --mixed-precision {cfg.mixed_precision!r}; choose from "
+                         f"{', '.join(MIXED_PRECISION)}")
     torch.set_num_threads(cfg.threads)
     run = Path(cfg.out)
     if (run / "last").exists() and not cfg.resume:
@@ -265,7 +274,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             return run
     # One process: a no-op. Under `accelerate launch`: data-parallel over processes (each
     # samples its own batches); the main process evaluates, checkpoints and logs.
-    accelerator = Accelerator()
+    accelerator = Accelerator(mixed_precision=cfg.mixed_precision)
     model, optimizer = accelerator.prepare(policy, optimizer)
     rank, is_main = accelerator.process_index, accelerator.is_main_process
     if is_main:

@@ -37,12 +37,9 @@ class ExecutorPolicy(PreTrainedPolicy):
         self.state_std.copy_(torch.as_tensor(std, dtype=torch.float32).reshape(-1).clamp_min(1e-3))
 
     def _inputs(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
-        images = []
-        for cam in self.config.cameras:
-            x = batch[f"observation.images.{cam}"]
-            images.append(x.float() / 255.0 if x.dtype == torch.uint8 else x.float())
+        images = torch.stack([batch[f"observation.images.{c}"] for c in self.config.cameras], 1)
         state = (batch["observation.state"].float() - self.state_mean) / self.state_std
-        return torch.stack(images, dim=1), state
+        return images, state  # uint8 images become float in the network, after rearranging
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
         velocity, grip_logit = self.net(*self._inputs(batch))

@@ -27,8 +27,8 @@ class _ResBlock(nn.Module):
 
 
 class StudentNet(nn.Module):
-    """Images (B, cameras, 3, H, W) in [0, 1] and state (B, S) -> (B, 4) velocities in [-1, 1]
-    and (B,) grip logits."""
+    """Images (B, cameras, 3, H, W) (uint8, or float in [0, 1]) and state (B, S) -> (B, 4)
+    velocities in [-1, 1] and (B,) grip logits."""
 
     def __init__(self, cameras: int, image_size: int, state_dim: int, channels: tuple[int, ...],
                  embedding_dim: int, hidden_dim: int) -> None:
@@ -52,11 +52,14 @@ class StudentNet(nn.Module):
         )
 
     def embed(self, images: torch.Tensor) -> torch.Tensor:
-        """Per-camera embeddings concatenated: (B, cameras * embedding_dim)."""
+        """Per-camera embeddings concatenated: (B, cameras * embedding_dim) from images
+        (B, cameras, 3, H, W), uint8 or float in [0, 1]. uint8 images are rearranged before
+        they become float (a quarter of the bytes to move)."""
         b = images.shape[0]
         x = images.flatten(0, 1)
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
+        x = x.float().div_(255.0) if x.dtype == torch.uint8 else x.float()
         x = self.blocks(torch.relu(self.stem(x)))
         return self.project(x.flatten(1)).reshape(b, -1)
 

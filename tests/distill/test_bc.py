@@ -68,6 +68,28 @@ def test_bc_lowers_the_loss_and_resumes(views, tmp_path):
     assert (run / "last" / "model.safetensors").read_bytes() == saved
 
 
+def test_bf16_autocast_trains_with_float32_weights_and_bad_modes_are_refused(views, tmp_path):
+    rgb, rendered = views
+    from de_distill.datasets.reading import open_dataset
+    from de_distill.distill.bc import FrameCache, _batch
+
+    run = tmp_path / "bf16"
+    train(TrainConfig(dataset=str(rendered), out=str(run), steps=60, batch_size=32,
+                      eval_every=0, eval_episodes=1, lr=3e-3, mixed_precision="bf16"),
+          progress=False)
+    policy = load_policy(run / "last")
+    assert all(p.dtype == torch.float32 for p in policy.parameters())
+    cache = FrameCache(open_dataset(rendered), policy.config.cameras)
+    batch = _batch(cache, torch.arange(len(cache)), policy.config.cameras, 0, None)
+    fresh = type(policy)(policy.config, dataset_stats=open_dataset(rendered).meta.stats)
+    with torch.no_grad():
+        assert policy.forward(batch)[0] < 0.7 * fresh.forward(batch)[0]
+    with pytest.raises(ValueError, match="--mixed-precision 'fp16'"):
+        train(TrainConfig(dataset=str(rendered), out=str(tmp_path / "bad"),
+                          mixed_precision="fp16"), progress=False)
+    assert not (tmp_path / "bad").exists()
+
+
 def test_dagger_grows_the_dataset(views, tmp_path):
     rgb, rendered = views
     run = tmp_path / "dagger"
