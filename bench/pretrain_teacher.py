@@ -58,6 +58,7 @@ def main() -> None:
     shutil.rmtree(teacher, ignore_errors=True)
     policy.save_pretrained(teacher)
     mean15 = sum(rates[s] for s in SETS[1:]) / 5
+    grip = "sampled" if policy.config.grip_sampling else "thresholded"
     card = f"""# Monolithic red-on-blue teacher
 
 The default teacher of de-distill (`--teacher pretrained`): the monolithic network
@@ -69,7 +70,7 @@ action) behaviour-cloned on scripted-expert episodes. It only knows "stack red o
 - **Budget:** {args.steps} AdamW steps of 256 samples, then {args.dagger_rounds} DAgger
   rounds ({args.dagger_episodes} student episodes relabelled by the expert, 1000 more steps
   each); collect {collect_s / 60:.1f} min, train {train_s / 60:.1f} min on 2 CPU cores.
-- **Success, red on blue** ({args.eval_episodes} episodes per set, seeds
+- **Success, red on blue, grip {grip}** ({args.eval_episodes} episodes per set, seeds
   {EVAL_SEED}+, unseen by training's checkpoint selection):
   {', '.join(f'{s} {rates[s]:.0%}' for s in SETS)}; mean over sets 1-5 {mean15:.0%}.
 - **Reproduce:** `python bench/pretrain_teacher.py --episodes {args.episodes} --steps {args.steps}

@@ -81,8 +81,8 @@ class TrainConfig:
     threads: int = 2
     """Torch intra-op threads."""
     mixed_precision: str = "no"
-    """``bf16``: run the forward pass under bfloat16 autocast (Accelerate's mixed precision;
-    weights and optimiser stay float32) - ~1.5x the samples/s on CPUs with AMX/AVX512-BF16
+    """``bf16``: run the forward pass under bfloat16 autocast (weights and optimiser stay
+    float32) - ~1.5x the samples/s on CPUs with AMX/AVX512-BF16
     (bench/train_speed.py), slower on CPUs without; ``no``: float32."""
     resume: bool = False
     """Continue from ``last/``."""
@@ -274,7 +274,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             return run
     # One process: a no-op. Under `accelerate launch`: data-parallel over processes (each
     # samples its own batches); the main process evaluates, checkpoints and logs.
-    accelerator = Accelerator(mixed_precision=cfg.mixed_precision)
+    accelerator = Accelerator()
     model, optimizer = accelerator.prepare(policy, optimizer)
     rank, is_main = accelerator.process_index, accelerator.is_main_process
     if is_main:
@@ -335,7 +335,11 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         idx = torch.randint(0, len(cache), (cfg.batch_size,), generator=gen)
         batch = {k: v.to(accelerator.device)
                  for k, v in _batch(cache, idx, cameras, cfg.shift, gen).items()}
-        loss, parts = model(batch)
+        # autocast here, not Accelerator(mixed_precision=...): Accelerate's state is
+        # process-wide and refuses a second run in the same process with another precision
+        with torch.autocast(accelerator.device.type, dtype=torch.bfloat16,
+                            enabled=cfg.mixed_precision == "bf16"):
+            loss, parts = model(batch)
         optimizer.zero_grad(set_to_none=True)
         accelerator.backward(loss)
         optimizer.step()
