@@ -77,7 +77,7 @@ class ActorCritic(nn.Module):
         """The environment's action: velocities clipped to [-1, 1], grip {0, 1} -> {-1, +1}."""
         return torch.cat([action[:, :4].clamp(-1, 1), action[:, 4:] * 2 - 1], dim=1)
 
-    def bc_penalty(self, features: torch.Tensor, grip_weight: float = 0.1) -> torch.Tensor:
+    def bc_penalty(self, features: torch.Tensor, grip_weight: float) -> torch.Tensor:
         """Mean distance to the BC policy (scalar): squared velocity-mean error plus
         ``grip_weight`` times the squared grip-logit difference. Both are exactly zero,
         gradients included, at the BC policy, so with no RL signal the actor does not drift

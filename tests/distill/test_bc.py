@@ -9,8 +9,9 @@ import torch
 
 from de_distill.cli import main
 from de_distill.datasets.collect import CollectConfig, collect
+from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
-from de_distill.distill.bc import TrainConfig, random_shift, train
+from de_distill.distill.bc import FrameCache, TrainConfig, _batch, random_shift, train
 from de_distill.distill.policy_teacher import load_policy
 
 
@@ -25,6 +26,16 @@ def views(tmp_path_factory):
 
 def _history(run):
     return json.loads((run / "last" / "train_state.json").read_text())
+
+
+def _losses(policy, rendered) -> tuple[float, float]:
+    """BC loss over every frame of the dataset: the trained policy's and an untrained one's."""
+    dataset = open_dataset(rendered)
+    cache = FrameCache(dataset, policy.config.cameras)
+    batch = _batch(cache, torch.arange(len(cache)), policy.config.cameras, 0, None)
+    fresh = type(policy)(policy.config, dataset_stats=dataset.meta.stats)
+    with torch.no_grad():
+        return float(policy.forward(batch)[0]), float(fresh.forward(batch)[0])
 
 
 def test_random_shift_moves_content_without_changing_it():
@@ -48,15 +59,8 @@ def test_bc_lowers_the_loss_and_resumes(views, tmp_path):
     with pytest.raises(FileExistsError):
         train(cfg, progress=False)
     # Loss on the training data drops well below the untrained network's.
-    policy = load_policy(run / "last")
-    from de_distill.datasets.reading import open_dataset
-    from de_distill.distill.bc import FrameCache, _batch
-
-    cache = FrameCache(open_dataset(rendered), policy.config.cameras)
-    batch = _batch(cache, torch.arange(len(cache)), policy.config.cameras, 0, None)
-    fresh = type(policy)(policy.config, dataset_stats=open_dataset(rendered).meta.stats)
-    with torch.no_grad():
-        assert policy.forward(batch)[0] < 0.7 * fresh.forward(batch)[0]
+    trained, untrained = _losses(load_policy(run / "last"), rendered)
+    assert trained < 0.7 * untrained
     # Resume continues from the last checkpoint to the new step count.
     cfg.steps, cfg.resume = 90, True
     train(cfg, progress=False)
@@ -70,20 +74,14 @@ def test_bc_lowers_the_loss_and_resumes(views, tmp_path):
 
 def test_bf16_autocast_trains_with_float32_weights_and_bad_modes_are_refused(views, tmp_path):
     rgb, rendered = views
-    from de_distill.datasets.reading import open_dataset
-    from de_distill.distill.bc import FrameCache, _batch
-
     run = tmp_path / "bf16"
     train(TrainConfig(dataset=str(rendered), out=str(run), steps=60, batch_size=32,
                       eval_every=0, eval_episodes=1, lr=3e-3, mixed_precision="bf16"),
           progress=False)
     policy = load_policy(run / "last")
     assert all(p.dtype == torch.float32 for p in policy.parameters())
-    cache = FrameCache(open_dataset(rendered), policy.config.cameras)
-    batch = _batch(cache, torch.arange(len(cache)), policy.config.cameras, 0, None)
-    fresh = type(policy)(policy.config, dataset_stats=open_dataset(rendered).meta.stats)
-    with torch.no_grad():
-        assert policy.forward(batch)[0] < 0.7 * fresh.forward(batch)[0]
+    trained, untrained = _losses(policy, rendered)
+    assert trained < 0.7 * untrained
     with pytest.raises(ValueError, match="--mixed-precision 'fp16'"):
         train(TrainConfig(dataset=str(rendered), out=str(tmp_path / "bad"),
                           mixed_precision="fp16"), progress=False)

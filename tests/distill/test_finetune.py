@@ -66,23 +66,24 @@ def test_actor_log_prob_and_bc_penalty():
                            torch.nn.functional.logsigmoid(-logit))
     torch.testing.assert_close(logp, by_hand.detach())
     assert set(ac.env_action(action)[:, 4].tolist()) <= {-1.0, 1.0}
-    assert ac.bc_penalty(feat).item() == pytest.approx(0.0, abs=1e-9)
+    assert ac.bc_penalty(feat, 0.1).item() == pytest.approx(0.0, abs=1e-9)
     # pushed away from BC, the penalty alone pulls the head back
     with torch.no_grad():
         for p in ac.policy.net.mlp.parameters():
             p.add_(0.05 * torch.randn_like(p))
-    before = ac.bc_penalty(feat).item()
+    before = ac.bc_penalty(feat, 0.1).item()
     moved_mean, moved_logit = ac.head(feat)
-    bc_mean, bc_logit = torch.tanh(ac.bc_head(feat)[:, :4]), ac.bc_head(feat)[:, 4]
+    bc_out = ac.bc_head(feat)
+    bc_mean, bc_logit = torch.tanh(bc_out[:, :4]), bc_out[:, 4]
     velocity_term = ((moved_mean - bc_mean) ** 2).sum(1).mean()
     grip_term = ((moved_logit - bc_logit) ** 2).mean()
     torch.testing.assert_close(ac.bc_penalty(feat, grip_weight=2.0), velocity_term + 2 * grip_term)
     optimizer = torch.optim.Adam(ac.trainable(), lr=1e-3)
     for _ in range(100):
         optimizer.zero_grad()
-        ac.bc_penalty(feat).backward()
+        ac.bc_penalty(feat, 0.1).backward()
         optimizer.step()
-    assert before > 1e-3 and ac.bc_penalty(feat).item() < 0.1 * before
+    assert before > 1e-3 and ac.bc_penalty(feat, 0.1).item() < 0.1 * before
     # the encoder is frozen: only the head, log-std and critic train
     assert all(not p.requires_grad for p in ac.policy.net.blocks.parameters())
 
