@@ -181,6 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--mixed-precision", choices=("no", "bf16"), default="no",
                     help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX)")
+    tr.add_argument("--init-from", default="",
+                    help="start from this checkpoint's weights (RUN/best, or 'pretrained')")
     tr.add_argument("--resume", action="store_true", help="continue from RUN/last")
 
     ft = sub.add_parser("finetune", help="improve an executor with RL (PPO + BC regulariser)")
@@ -285,7 +287,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 eval_episodes=args.eval_episodes, eval_sets=args.eval_sets,
                 dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                 dagger_steps=args.dagger_steps, seed=args.seed,
-                mixed_precision=args.mixed_precision, resume=args.resume))
+                mixed_precision=args.mixed_precision, init_from=args.init_from,
+                resume=args.resume))
             print(f"run: {run} (best policy in {run / 'best'})")
             return 0
         if args.command == "finetune":

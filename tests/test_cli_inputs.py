@@ -50,6 +50,8 @@ NOT_TEACHER = st.one_of(WORDS.filter(lambda v: v not in ("scripted", "pretrained
                         st.just("plugin:nope:make"), st.just("checkpoint:/nonexistent"),
                         st.just("lerobot:/nonexistent"))
 
+NOT_CHECKPOINT = st.one_of(WORDS.filter(lambda v: v != "pretrained"), st.just("/nonexistent"))
+
 
 def _choice(valid: tuple[str, ...]):
     return WORDS.filter(lambda v: v not in valid)
@@ -85,7 +87,7 @@ FLAGS = [
     ("train", "--lr", NOT_FLOAT), ("train", "--eval-every", NOT_INT),
     ("train", "--eval-episodes", NOT_POSITIVE), ("train", "--eval-sets", NOT_SETS),
     ("train", "--dagger-rounds", NOT_INT), ("train", "--dagger-steps", NOT_POSITIVE),
-    ("train", "--seed", NOT_INT),
+    ("train", "--seed", NOT_INT), ("train", "--init-from", NOT_CHECKPOINT),
     ("finetune", "--pairs", NOT_PAIRS), ("finetune", "--sets", NOT_SETS),
     ("finetune", "--steps", NOT_POSITIVE), ("finetune", "--num-envs", NOT_POSITIVE),
     ("finetune", "--bc-coef", NOT_FLOAT), ("finetune", "--bc-grip-weight", NOT_FLOAT),

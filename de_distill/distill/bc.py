@@ -28,7 +28,7 @@ from de_distill.distill.configuration_executor import ExecutorConfig
 from de_distill.distill.configuration_monolithic import MonolithicConfig
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.modeling_monolithic import MonolithicPolicy
-from de_distill.distill.policy_teacher import StudentTeacher
+from de_distill.distill.policy_teacher import PRETRAINED_DIR, StudentTeacher, load_policy
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.seeds import SELECTION_SEED, dagger_seed
@@ -86,6 +86,11 @@ class TrainConfig:
     (bench/train_speed.py), slower on CPUs without; ``no``: float32."""
     resume: bool = False
     """Continue from ``last/``."""
+    init_from: str = ""
+    """Start from this checkpoint's weights and normalisation (a ``RUN/best``, or
+    ``pretrained`` for the shipped teacher) instead of a fresh network; it must match the
+    dataset's cameras, image size and representation. Its channel widths replace
+    ``channels``."""
     channels: tuple[int, ...] = (8, 16, 32)
     """ResNet block widths."""
     extra: dict = field(default_factory=dict)
@@ -220,6 +225,24 @@ def load_optimizer(path: Path, optimizer) -> dict:
     return meta
 
 
+def _initial_policy(path: Path, expected: ExecutorConfig) -> ExecutorPolicy:
+    """The checkpoint at ``path`` to start from; refused unless it sees what the data holds."""
+    try:
+        policy = load_policy(path)
+    except ValueError as err:
+        raise ValueError(f"--init-from: {err}") from None
+    got = policy.config
+
+    def sees(c: ExecutorConfig) -> str:
+        return f"{c.type} on {c.representation} {c.image_size}px views of {', '.join(c.cameras)}"
+
+    if sees(got) != sees(expected):
+        raise ValueError(f"--init-from {path} is a {sees(got)}, but the dataset needs a "
+                         f"{sees(expected)}; pick a checkpoint trained on such data")
+    got.trained_task, got.optimizer_lr = expected.trained_task, expected.optimizer_lr
+    return policy
+
+
 def train(cfg: TrainConfig, progress: bool = True) -> Path:
     """Run behaviour cloning; returns the run directory (best policy in ``best/``)."""
     from torch.utils.tensorboard import SummaryWriter
@@ -253,6 +276,9 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                                if cfg.arch == "executor" else {}))
     torch.manual_seed(cfg.seed)
     policy = policy_cls(policy_cfg, dataset_stats=dataset.meta.stats)
+    if cfg.init_from:
+        policy = _initial_policy(PRETRAINED_DIR if cfg.init_from == "pretrained"
+                                 else Path(cfg.init_from), policy_cfg)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total_steps = cfg.steps + cfg.dagger_rounds * cfg.dagger_steps
 

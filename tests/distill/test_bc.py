@@ -12,7 +12,7 @@ from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.distill.bc import FrameCache, TrainConfig, _batch, random_shift, train
-from de_distill.distill.policy_teacher import load_policy
+from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 
 
 @pytest.fixture(scope="module")
@@ -86,6 +86,42 @@ def test_bf16_autocast_trains_with_float32_weights_and_bad_modes_are_refused(vie
         train(TrainConfig(dataset=str(rendered), out=str(tmp_path / "bad"),
                           mixed_precision="fp16"), progress=False)
     assert not (tmp_path / "bad").exists()
+
+
+def test_init_from_starts_at_the_checkpoint_and_refuses_a_mismatch(views, tmp_path):
+    rgb, rendered = views
+    first = tmp_path / "first"
+    train(TrainConfig(dataset=str(rendered), out=str(first), steps=40, batch_size=32,
+                      eval_every=0, eval_episodes=1, lr=3e-3), progress=False)
+    start = load_policy(first / "last")
+    # lr 0: the continued run's weights stay exactly those it started from (a fresh network
+    # from the same seed would differ), and so its loss is the trained one.
+    again = tmp_path / "again"
+    train(TrainConfig(dataset=str(rendered), out=str(again), steps=1, batch_size=8,
+                      eval_every=0, eval_episodes=1, lr=0.0, seed=5,
+                      init_from=str(first / "last")), progress=False)
+    continued = load_policy(again / "last")
+    for name, value in start.state_dict().items():
+        assert torch.equal(continued.state_dict()[name], value), name
+    trained, untrained = _losses(continued, rendered)
+    assert trained < 0.7 * untrained
+    # The shipped teacher sees RGB: refused for an executor on dispatcher views, nothing written.
+    assert main(["train", "--dataset", str(rendered), "--out", str(tmp_path / "bad"),
+                 "--init-from", "pretrained"]) == 2
+    assert not (tmp_path / "bad").exists()
+    with pytest.raises(ValueError, match="--init-from .* is a de_monolithic on rgb"):
+        train(TrainConfig(dataset=str(rendered), out=str(tmp_path / "bad"),
+                          init_from="pretrained"), progress=False)
+    with pytest.raises(ValueError, match="--init-from: .* is not a de-distill checkpoint"):
+        train(TrainConfig(dataset=str(rendered), out=str(tmp_path / "bad"),
+                          init_from=str(tmp_path)), progress=False)
+    # ...and accepted for a monolithic student on RGB, which then acts with its weights.
+    mono = tmp_path / "mono"
+    train(TrainConfig(dataset=str(rgb), out=str(mono), arch="monolithic", steps=1,
+                      batch_size=8, eval_every=0, eval_episodes=1, lr=0.0,
+                      init_from="pretrained"), progress=False)
+    shipped, copied = load_policy(PRETRAINED_DIR), load_policy(mono / "last")
+    assert all(torch.equal(copied.state_dict()[k], v) for k, v in shipped.state_dict().items())
 
 
 def test_dagger_grows_the_dataset(views, tmp_path):
