@@ -239,7 +239,9 @@ def _initial_policy(path: Path, expected: ExecutorConfig) -> ExecutorPolicy:
     if sees(got) != sees(expected):
         raise ValueError(f"--init-from {path} is a {sees(got)}, but the dataset needs a "
                          f"{sees(expected)}; pick a checkpoint trained on such data")
-    got.trained_task, got.optimizer_lr = expected.trained_task, expected.optimizer_lr
+    # what the new data says: its task, the segmentation backend it was rendered with
+    got.trained_task, got.backend = expected.trained_task, expected.backend
+    got.optimizer_lr = expected.optimizer_lr
     return policy
 
 
