@@ -2,6 +2,7 @@
 
     python bench/finetune.py [--policy outputs/hindsight_transfer/executor/best]
         [--steps 100000] [--sets cubes,set1,...,set5] [--evals 2] [--eval-episodes 5]
+        [--bc-coef 1.0]
 
 Fine-tunes ``--policy`` with PPO + BC regulariser (``de-distill finetune``) over all six
 colour pairs on ``--sets`` within a budget of ``--steps`` environment steps, then evaluates
@@ -48,13 +49,16 @@ def main() -> None:
                         help="in-run evaluations after the BC policy's own (2 episodes a cell)")
     parser.add_argument("--eval-episodes", type=int, default=5,
                         help="episodes per cell of the sweep before/after")
+    parser.add_argument("--bc-coef", type=float, default=1.0,
+                        help="weight of the penalty towards the BC policy")
     parser.add_argument("--work", default="outputs/finetune")
     args = parser.parse_args()
     sets = tuple(args.sets.split(","))
     work = Path(args.work)
     start = time.time()
     run = finetune(FinetuneConfig(policy=args.policy, out=str(work / "run"), sets=sets,
-                                  steps=args.steps, eval_every=max(args.steps // args.evals, 1),
+                                  steps=args.steps, bc_coef=args.bc_coef,
+                                  eval_every=max(args.steps // args.evals, 1),
                                   resume=(work / "run" / "last").exists()))
     train_s = time.time() - start
     before, after = f"checkpoint:{args.policy}", f"checkpoint:{run / 'best'}"
@@ -66,7 +70,7 @@ def main() -> None:
                                     episodes=args.eval_episodes, workers=2,
                                     seed=FINETUNE_SWEEP_SEED, out=str(work / "eval")))
     print(markdown_table(results))
-    result = {"steps": args.steps, "finetune_s": round(train_s),
+    result = {"steps": args.steps, "bc_coef": args.bc_coef, "finetune_s": round(train_s),
               "eval_episodes": args.eval_episodes,
               "before": _summary(results, sets, before), "after": _summary(results, sets, after),
               "final": _summary(results, sets, final)}
