@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from de_distill.datasets.collect import CollectConfig, collect
-from de_distill.distill.bc import TrainConfig, evaluate, train
+from de_distill.distill.bc import MIXED_PRECISION, TrainConfig, evaluate, train
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 from de_distill.sim.seeds import EVAL_SEED
 from de_distill.sim.task import StackTask
@@ -40,7 +40,7 @@ def main() -> None:
                         help="steps between checkpoint selections (default: steps / 2)")
     parser.add_argument("--select-sets", default="cubes,set1",
                         help="sets of the quick checks that pick the checkpoint")
-    parser.add_argument("--mixed-precision", choices=("no", "bf16"), default="no")
+    parser.add_argument("--mixed-precision", choices=MIXED_PRECISION, default="no")
     parser.add_argument("--init-from", default="", help="start from this teacher's weights")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--ship", action="store_true", help="replace the shipped teacher")

@@ -277,10 +277,11 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                                 "backend": cfg.backend or meta.get("backend", "sim")}
                                if cfg.arch == "executor" else {}))
     torch.manual_seed(cfg.seed)
-    policy = policy_cls(policy_cfg, dataset_stats=dataset.meta.stats)
     if cfg.init_from:
         policy = _initial_policy(PRETRAINED_DIR if cfg.init_from == "pretrained"
                                  else Path(cfg.init_from), policy_cfg)
+    else:
+        policy = policy_cls(policy_cfg, dataset_stats=dataset.meta.stats)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total_steps = cfg.steps + cfg.dagger_rounds * cfg.dagger_steps
 
