@@ -1,14 +1,16 @@
 """Collection and render throughput, side by side with bare rollouts of the same episodes.
 
-    python bench/collect_speed.py [--episodes 20]
+    python bench/collect_speed.py [--episodes 20] [--writer-episodes 10]
 
 1. bare: the scripted expert with 3 cameras rendered, nothing written (one process);
 2. collect: the same episodes recorded as a LeRobot dataset with video (`--workers 1`:
    one rollout process, the main process writing);
 3. render: that dataset re-rendered through the dispatcher (mask+edge) with the sim and
    color backends, end to end (read + dispatch + write);
-4. writers alone: the first episodes written again by LeRobot's per-frame API and by our
-   whole-episode writer, CPU time per frame side by side.
+4. writers alone: ``--writer-episodes`` episodes (the first ten recorded, repeated) written
+   again by LeRobot's per-frame API and by our whole-episode writer, CPU time per frame
+   side by side (LeRobot's writer appends each episode's videos to one growing file, so
+   its cost per frame grows with the episodes).
 Prints one JSON object and a one-line summary.
 """
 
@@ -49,7 +51,8 @@ def _cpu_s() -> float:
 
 
 def writer_cpu_per_frame(dataset: Path, work: Path, episodes: int) -> dict[str, float]:
-    """CPU ms per frame of LeRobot's per-frame writer and of ours, on the same episodes."""
+    """CPU ms per frame of LeRobot's per-frame writer and of ours, on the same ``episodes``
+    (the dataset's first ten, repeated)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     source = open_dataset(dataset)
@@ -57,8 +60,9 @@ def writer_cpu_per_frame(dataset: Path, work: Path, episodes: int) -> dict[str, 
                 if k not in LEROBOT_COLUMNS}
     for v in features.values():
         v.pop("info", None)
-    data = [{k: v for k, v in read_episode(source, e).items() if k in features}
-            for e in range(episodes)]
+    first = [{k: v for k, v in read_episode(source, e).items() if k in features}
+             for e in range(min(10, source.num_episodes))]
+    data = [first[e % len(first)] for e in range(episodes)]
     frames = sum(len(d["action"]) for d in data)
     task = "stack red on blue"
     start = _cpu_s()
@@ -83,6 +87,8 @@ def writer_cpu_per_frame(dataset: Path, work: Path, episodes: int) -> dict[str, 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--writer-episodes", type=int, default=10,
+                        help="episodes each writer writes in step 4")
     args = parser.parse_args()
     sets = ("cubes", "set1")
     work = Path(tempfile.mkdtemp(prefix="collect_speed_"))
@@ -99,7 +105,7 @@ def main() -> None:
             render_dataset(RenderConfig(input=str(dataset), out=str(work / backend),
                                         backend=backend), progress=False)
             render_s[backend] = time.perf_counter() - start
-        writer_ms = writer_cpu_per_frame(dataset, work, min(args.episodes, 10))
+        writer_ms = writer_cpu_per_frame(dataset, work, args.writer_episodes)
     finally:
         shutil.rmtree(work)
     result = {
@@ -108,7 +114,7 @@ def main() -> None:
         "collect_video_frames_per_s": round(frames / collect_s, 1),
         "collect_over_bare": round(bare_s / collect_s, 3),
         "render_frames_per_s": {b: round(frames / s, 1) for b, s in render_s.items()},
-        "writer_cpu_ms_per_frame": writer_ms,
+        "writer_episodes": args.writer_episodes, "writer_cpu_ms_per_frame": writer_ms,
     }
     print(json.dumps(result))
     print(f"collect: {result['collect_video_frames_per_s']:.0f} frames/s with video vs "
