@@ -12,7 +12,8 @@ the result like any dataset it wrote itself.
 
 from __future__ import annotations
 
-import tempfile
+import shutil
+from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
 
@@ -24,18 +25,22 @@ import pyarrow.parquet as pq
 from lerobot.configs.video import VideoEncoderConfig
 from lerobot.datasets.compute_stats import (
     DEFAULT_QUANTILES,
+    RunningQuantileStats,
     auto_downsample_height_width,
     compute_episode_stats,
-    get_feature_stats,
     sample_indices,
 )
 from lerobot.datasets.dataset_writer import DatasetWriter as LeRobotDatasetWriter
 from lerobot.datasets.feature_utils import get_hf_features_from_features
+from lerobot.datasets.io_utils import get_file_size_in_mb, write_info
 from lerobot.datasets.utils import update_chunk_file_indices
+from lerobot.datasets.video_utils import concatenate_video_files, get_video_duration_in_s
 
 from de_distill.datasets.features import LEROBOT_COLUMNS
 
 VISUAL = ("image", "video")
+PENDING_VIDEOS = "pending_videos"
+"""Directory in the dataset under construction where episode videos wait to be joined."""
 PNG_LEVEL = 1
 """zlib level of image features' PNG bytes (LeRobot's 6 is ~3x slower; masks stay small)."""
 
@@ -67,12 +72,49 @@ def png_bytes(image: np.ndarray) -> bytes:
 
 
 def image_stats(frames: np.ndarray) -> dict[str, np.ndarray]:
-    """LeRobot's per-channel image statistics in [0, 1], from the frames it would sample."""
-    sample = [auto_downsample_height_width(f.transpose(2, 0, 1))
-              for f in frames[sample_indices(len(frames))]]
-    stats = get_feature_stats(np.stack(sample), axis=(0, 2, 3), keepdims=True,
-                              quantile_list=DEFAULT_QUANTILES)
-    return {k: v if k == "count" else np.squeeze(v / 255.0, axis=0) for k, v in stats.items()}
+    """LeRobot's per-channel image statistics in [0, 1], from the frames it would sample.
+
+    The same numbers as ``get_feature_stats`` on those frames (mean and std to float32
+    rounding), ~30x faster: uint8 pixels take 256 values, so one ``bincount`` per channel
+    gives min, max and moments exactly and, binned on LeRobot's own edges, the very histogram
+    its ``RunningQuantileStats`` interpolates its quantiles from.
+    """
+    sample = np.stack([auto_downsample_height_width(f.transpose(2, 0, 1))
+                       for f in frames[sample_indices(len(frames))]])
+    channels = sample.shape[1]
+    counts = np.stack([np.bincount(sample[:, c].ravel(), minlength=256) for c in range(channels)])
+    values = np.arange(256, dtype=np.float32)
+    present = counts > 0
+    low = np.array([values[row].min() for row in present])
+    high = np.array([values[row].max() for row in present])
+    running = RunningQuantileStats(quantile_list=DEFAULT_QUANTILES)
+    running._count = int(counts[0].sum())
+    running._mean = (counts @ values.astype(np.float64) / running._count).astype(np.float32)
+    running._mean_of_squares = (counts @ values.astype(np.float64) ** 2
+                                / running._count).astype(np.float32)
+    running._min, running._max = low, high
+    # LeRobot's edges exactly: float32 bounds, so its +-1e-10 margin rounds the same way
+    running._bin_edges = [np.linspace(lo - 1e-10, hi + 1e-10, running._num_quantile_bins + 1)
+                          for lo, hi in zip(low, high, strict=True)]
+    running._histograms = [np.histogram(values, bins=edges, weights=row)[0]
+                           for edges, row in zip(running._bin_edges, counts, strict=True)]
+    stats = running.get_statistics()
+    stats["count"] = np.array([len(sample)])
+    return {k: v if k == "count" else v.reshape(channels, 1, 1) / 255.0
+            for k, v in stats.items()}
+
+
+@dataclass
+class VideoFile:
+    """A camera's video file being filled, and the episode videos waiting to join it."""
+
+    chunk: int = 0
+    file: int = 0
+    size_mb: float = 0.0
+    """Size of its episodes so far, joined or waiting."""
+    duration_s: float = 0.0
+    """Their duration: where the next episode starts."""
+    pending: list[Path] = field(default_factory=list)
 
 
 class EpisodeArrayWriter(LeRobotDatasetWriter):
@@ -84,6 +126,59 @@ class EpisodeArrayWriter(LeRobotDatasetWriter):
         """(chunk, file) index of the data file being written."""
         self._data_file_mb = 0.0
         """Its size so far (arrow bytes)."""
+        self._videos: dict[str, VideoFile] = {}
+        """The video file being filled, per camera."""
+
+    def _add_video(self, key: str, index: int, frames: np.ndarray) -> dict:
+        """Encode one episode's camera video; it waits beside the dataset until its file is
+        joined. LeRobot appends every episode to the file at once, re-muxing all of it, which
+        costs time quadratic in the episodes (~2 s per episode at 400 on 64 px cameras)."""
+        meta = self._meta
+        pending = self._root / PENDING_VIDEOS / key
+        pending.mkdir(parents=True, exist_ok=True)
+        path = pending / f"episode_{index:06d}.mp4"
+        encode_video(frames, path, meta.fps, self._rgb_encoder, self._encoder_threads)
+        size_mb, duration_s = get_file_size_in_mb(path), get_video_duration_in_s(path)
+        video = self._videos.setdefault(key, VideoFile())
+        if video.size_mb > 0 and video.size_mb + size_mb >= meta.video_files_size_in_mb:
+            self._join_videos(key)
+            video.chunk, video.file = update_chunk_file_indices(video.chunk, video.file,
+                                                                meta.chunks_size)
+            video.size_mb = video.duration_s = 0.0
+        start_s = video.duration_s
+        video.pending.append(path)
+        video.size_mb += size_mb
+        video.duration_s += duration_s
+        if index == 0:  # LeRobot reads the video info off the first episode's file
+            self._join_videos(key)
+            meta.update_video_info(key, video_encoder=self._rgb_encoder)
+            write_info(meta.info, meta.root)
+        return {f"videos/{key}/chunk_index": video.chunk, f"videos/{key}/file_index": video.file,
+                f"videos/{key}/from_timestamp": start_s,
+                f"videos/{key}/to_timestamp": start_s + duration_s}
+
+    def _join_videos(self, key: str) -> None:
+        """Append the camera's waiting episode videos to its file (stream copy, one pass)."""
+        video = self._videos[key]
+        if not video.pending:
+            return
+        target = self._root / self._meta.video_path.format(
+            video_key=key, chunk_index=video.chunk, file_index=video.file)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        inputs = [target, *video.pending] if target.exists() else video.pending
+        if len(inputs) == 1:
+            shutil.move(inputs[0], target)
+        else:
+            concatenate_video_files(inputs, target)
+        for path in video.pending:
+            path.unlink(missing_ok=True)
+        video.pending = []
+
+    def finalize(self) -> None:
+        for key in self._videos:
+            self._join_videos(key)
+        shutil.rmtree(self._root / PENDING_VIDEOS, ignore_errors=True)
+        super().finalize()
 
     def _check_frames(self, frames: dict[str, np.ndarray], length: int) -> None:
         for key, ft in self._meta.features.items():
@@ -130,10 +225,7 @@ class EpisodeArrayWriter(LeRobotDatasetWriter):
         stats = {k: stats[k] for k in meta.features if k in stats}  # LeRobot's column order
         episode = self._write_data(buffer, start, length)
         for key in meta.video_keys:
-            path = Path(tempfile.mkdtemp(dir=self._root)) / f"{key}_{index:06d}.mp4"
-            encode_video(frames[key], path, meta.fps, self._rgb_encoder, self._encoder_threads)
-            # Moves or appends the file into the dataset's videos/ and removes its temp dir.
-            episode |= self._save_episode_video(key, index, temp_path=path)
+            episode |= self._add_video(key, index, frames[key])
         meta.save_episode(index, length, [task], stats, episode)
         self._recorded_frames += length
         self.episode_buffer = self._create_episode_buffer()
