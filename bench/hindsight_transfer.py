@@ -1,14 +1,17 @@
 """The headline experiment: a red-on-blue teacher distilled into a D/E executor.
 
-    python bench/hindsight_transfer.py [--episodes 400] [--steps 6000] [--dagger-rounds 0]
-        [--monolithic-steps 3000] [--eval-episodes 10]
+    python bench/hindsight_transfer.py [--episodes 400] [--steps 6000] [--dagger-rounds 3]
+        [--dagger-episodes 40] [--monolithic-steps 3000] [--eval-episodes 10]
 
 Teacher = the pretrained monolithic policy. Collect its successful red-on-blue episodes on
 cubes, sets 1-5 and random training objects; render mask+edge; behaviour-clone the D/E
-executor (optionally then DAgger rounds: the *teacher* relabels the executor's own red-on-blue
-rollouts) and, on the same episodes (RGB), a monolithic student; evaluate teacher and both
-students on all six colour pairs on cubes and sets 1-5 (results, heatmaps and a comparison
-plot in WORK). Prints one JSON object (every cell) and a one-line summary of the targets.
+executor; then DAgger from its best checkpoint (1000 more BC steps at lr 3e-4, then rounds in
+which the *teacher* relabels the executor's own red-on-blue rollouts, 1000 steps after each);
+on the same episodes (RGB), a monolithic student. Evaluate the teacher, the executor after BC,
+the executor after DAgger (its last iterate: 5-episode in-run checks cannot tell the rounds
+apart) and the monolithic student on all six colour pairs on cubes and sets 1-5 (results,
+heatmaps and a comparison plot in WORK). The targets are read off the last executor. Every
+stage resumes from what WORK holds. Prints one JSON object (every cell) and a one-line summary.
 """
 
 from __future__ import annotations
@@ -34,8 +37,10 @@ def main() -> None:
     parser.add_argument("--teacher", default="pretrained")
     parser.add_argument("--episodes", type=int, default=400)
     parser.add_argument("--steps", type=int, default=6000, help="executor BC steps")
-    parser.add_argument("--dagger-rounds", type=int, default=0,
-                        help="executor DAgger rounds (20 episodes, 1000 steps each)")
+    parser.add_argument("--dagger-rounds", type=int, default=3,
+                        help="executor DAgger rounds after BC (0: none), 1000 steps each")
+    parser.add_argument("--dagger-episodes", type=int, default=40,
+                        help="student episodes per DAgger round")
     parser.add_argument("--monolithic-steps", type=int, default=3000,
                         help="monolithic student BC steps (the baseline; fewer to fit the budget)")
     parser.add_argument("--train-eval-episodes", type=int, default=4,
@@ -59,14 +64,25 @@ def main() -> None:
     steps = {"executor": args.steps, "monolithic": args.monolithic_steps}
     for arch, data in (("executor", views), ("monolithic", episodes)):
         run = work / arch
-        rounds = args.dagger_rounds if arch == "executor" else 0
         train(TrainConfig(dataset=str(data), out=str(run), arch=arch, steps=steps[arch],
                           eval_every=max(steps[arch] // 2, 1),
-                          eval_episodes=args.train_eval_episodes, dagger_rounds=rounds,
-                          dagger_episodes=20, resume=(run / "last").exists()))
+                          eval_episodes=args.train_eval_episodes,
+                          resume=(run / "last").exists()))
         students[arch] = f"checkpoint:{run / 'best'}"
+    policies = [args.teacher, students["executor"], students["monolithic"]]
+    de = students["executor"]
+    if args.dagger_rounds:
+        run = work / "executor_dagger"
+        train(TrainConfig(dataset=str(views), out=str(run), arch="executor", steps=1000,
+                          lr=3e-4, eval_every=1000, eval_episodes=5, eval_sets=sets,
+                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
+                          dagger_steps=1000, mixed_precision="bf16",
+                          init_from=str(work / "executor" / "best"),
+                          resume=(run / "last").exists()))
+        de = f"checkpoint:{run / 'last'}"
+        policies.insert(2, de)
     results = run_sweep(SweepConfig(
-        policies=(args.teacher, students["executor"], students["monolithic"]), sets=sets,
+        policies=tuple(policies), sets=sets,
         pairs=tuple(p.name for p in ALL_PAIRS), episodes=args.eval_episodes, workers=2,
         out=str(work / "eval")))
     write_results(work, results)
@@ -74,7 +90,7 @@ def main() -> None:
     comparison_plot(work, results)
     table = markdown_table(results)
     rate = {(c.policy, c.object_set, c.pair): c.rate for c in results}
-    de, teacher = students["executor"], args.teacher
+    teacher = args.teacher
     unseen = [p.name for p in ALL_PAIRS if p.name != "red-on-blue"]
     sets15 = [s for s in sets if s != "cubes"]
     summary = {
