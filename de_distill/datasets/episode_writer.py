@@ -3,11 +3,13 @@
 LeRobot's writer takes one frame at a time: it writes every camera frame to a PNG file,
 reads the files back to encode the videos and to compute statistics, and maps every parquet
 row through ``embed_images`` even when no column holds an image (together ~3/4 of its CPU
-time on 64x64 cameras). Collection and rendering hold whole episodes in memory, so
-:class:`EpisodeArrayWriter` encodes videos and PNG bytes straight from the arrays and
-computes LeRobot's statistics (``get_feature_stats``) on the same sampled frames. Videos,
-episode metadata, info and stats go through LeRobot's own code, so ``LeRobotDataset`` reads
-the result like any dataset it wrote itself.
+time on 64x64 cameras), and appends every episode's video to its camera's file by
+re-muxing the whole file (quadratic in the episodes). Collection and rendering hold whole
+episodes in memory, so :class:`EpisodeArrayWriter` encodes videos and PNG bytes straight
+from the arrays, computes LeRobot's statistics on the same sampled frames, and joins each
+video file once, when it is full or the dataset is finalized. Episode metadata, info and
+stats go through LeRobot's own code, so ``LeRobotDataset`` reads the result like any dataset
+it wrote itself.
 """
 
 from __future__ import annotations
