@@ -1,6 +1,6 @@
 """Collection throughput with 1 and 2 workers, local processes and Ray actors, side by side.
 
-    python bench/scale.py [--episodes 40] [--images]
+    python bench/scale.py [--episodes 40] [--baselines pinned,shared] [--images]
 
 Each configuration collects the same scripted-expert episodes (seeds 0..N-1, cubes and set1)
 into a fresh LeRobot dataset, in its own process; frames/s counts recorded frames over the
@@ -59,6 +59,8 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--images", action="store_true", help="PNG images instead of video")
+    parser.add_argument("--baselines", default="pinned,shared",
+                        help="comma-separated, of: pinned, shared")
     parser.add_argument("--one", nargs=3, metavar=("BACKEND", "WORKERS", "CORES"),
                         help=argparse.SUPPRESS)  # internal: one configuration, in a subprocess
     args = parser.parse_args()
@@ -69,9 +71,12 @@ def main() -> None:
     all_cores = len(os.sched_getaffinity(0))
     if all_cores < 2:
         raise SystemExit("bench/scale.py needs at least 2 cores")
+    baselines = tuple(args.baselines.split(","))
+    if not baselines or not set(baselines) <= {"pinned", "shared"}:
+        parser.error(f"--baselines {args.baselines!r}: give pinned, shared or pinned,shared")
     fps: dict[str, float] = {}
     ray_start: list[float] = []
-    for baseline in ("pinned", "shared"):
+    for baseline in baselines:
         for backend in ("local", "ray"):
             for workers in (1, 2):
                 cores = workers if baseline == "pinned" else all_cores
@@ -84,14 +89,14 @@ def main() -> None:
                 if backend == "ray":
                     ray_start.append(result["ray_start_s"])
     efficiency = {f"{b}_{k}": round(fps[f"{b}_{k}_2"] / (2 * fps[f"{b}_{k}_1"]), 3)
-                  for b in ("pinned", "shared") for k in ("local", "ray")}
+                  for b in baselines for k in ("local", "ray")}
     result = {"episodes": args.episodes, "cores": all_cores,
               "frames_per_s": {k: round(v, 1) for k, v in fps.items()},
               "efficiency": efficiency, "ray_start_s": round(max(ray_start), 1)}
     print(json.dumps(result))
     print("scale: " + ", ".join(
         f"{b} {k} {fps[f'{b}_{k}_1']:.0f} -> {fps[f'{b}_{k}_2']:.0f} frames/s "
-        f"({efficiency[f'{b}_{k}']:.0%})" for b in ("pinned", "shared") for k in ("local", "ray")))
+        f"({efficiency[f'{b}_{k}']:.0%})" for b in baselines for k in ("local", "ray")))
 
 
 if __name__ == "__main__":
