@@ -1,6 +1,6 @@
 """RL fine-tuning of a distilled D/E executor: success before and after, all six pairs.
 
-    python bench/finetune.py [--policy outputs/hindsight_transfer/executor/best]
+    python bench/finetune.py [--policy outputs/hindsight_transfer/executor_dagger/last]
         [--steps 100000] [--sets cubes,set1,...,set5] [--evals 2] [--eval-episodes 5]
         [--bc-coef 1.0]
 
@@ -42,7 +42,7 @@ def _summary(results, sets: tuple[str, ...], policy: str) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--policy", default="outputs/hindsight_transfer/executor/best")
+    parser.add_argument("--policy", default="outputs/hindsight_transfer/executor_dagger/last")
     parser.add_argument("--steps", type=int, default=100_000)
     parser.add_argument("--sets", default=",".join(SETS))
     parser.add_argument("--evals", type=int, default=2,
