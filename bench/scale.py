@@ -34,13 +34,12 @@ def run_one(backend: str, workers: int, cores: int, episodes: int, images: bool)
     os.sched_setaffinity(0, set(sorted(os.sched_getaffinity(0))[:cores]))
     from de_distill.datasets.collect import CollectConfig, collect
     from de_distill.datasets.recording import read_metadata
+    from de_distill.parallel import init_ray
 
     ray_start_s = 0.0
-    if backend == "ray":
-        import ray
-
+    if backend == "ray":  # started here, as collect would, to time it apart
         start = time.perf_counter()
-        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        init_ray("local", workers)
         ray_start_s = time.perf_counter() - start
     work = Path(tempfile.mkdtemp(prefix="scale_"))
     try:

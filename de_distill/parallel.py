@@ -11,7 +11,30 @@ from __future__ import annotations
 import multiprocessing as mp
 from collections.abc import Callable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from types import ModuleType
 from typing import Any
+
+
+def init_ray(address: str, workers: int) -> ModuleType:
+    """Ray, connected to ``address`` or to a cluster started here with ``workers`` CPUs
+    (``address == "local"``), unless it is connected already."""
+    try:
+        import ray
+    except ImportError:  # pragma: no cover - ray is a dependency
+        raise ValueError("--ray needs the ray package: pip install 'ray==2.60.0'") from None
+    if not ray.is_initialized():
+        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                                  "configure_logging": False}
+        if address == "local":
+            ray.init(num_cpus=workers, **kwargs)
+        else:
+            try:
+                ray.init(address=address, **kwargs)
+            except (ConnectionError, ValueError, RuntimeError) as exc:
+                raise ValueError(f"cannot reach the Ray cluster at --ray {address}: "
+                                 f"{str(exc).splitlines()[0]}; start one with "
+                                 "`ray start --head` or pass --ray local") from None
+    return ray
 
 
 class RayPool(Executor):
@@ -23,22 +46,7 @@ class RayPool(Executor):
     """
 
     def __init__(self, address: str, workers: int) -> None:
-        try:
-            import ray
-        except ImportError:  # pragma: no cover - ray is a dependency
-            raise ValueError("--ray needs the ray package: pip install 'ray==2.60.0'") from None
-        if not ray.is_initialized():
-            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                                      "configure_logging": False}
-            if address == "local":
-                ray.init(num_cpus=workers, **kwargs)
-            else:
-                try:
-                    ray.init(address=address, **kwargs)
-                except (ConnectionError, ValueError, RuntimeError) as exc:
-                    raise ValueError(f"cannot reach the Ray cluster at --ray {address}: "
-                                     f"{str(exc).splitlines()[0]}; start one with "
-                                     "`ray start --head` or pass --ray local") from None
+        ray = init_ray(address, workers)
         worker = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(_Worker)
         self._ray = ray
         self.actors = [worker.remote() for _ in range(workers)]
