@@ -17,7 +17,7 @@ import time
 import torch
 
 from de_distill.distill import ExecutorConfig, ExecutorPolicy
-from de_distill.distill.bc import FrameCache, _batch
+from de_distill.distill.bc import FrameCache, frame_batch
 
 
 def main() -> None:
@@ -46,7 +46,7 @@ def main() -> None:
                 start = time.perf_counter()
             idx = torch.randint(0, n, (args.batch_size,), generator=gen)
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                loss, _ = policy.forward(_batch(cache, idx, cfg.cameras, shift, gen))
+                loss, _ = policy.forward(frame_batch(cache, idx, cfg.cameras, shift, gen))
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()

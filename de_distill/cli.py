@@ -185,23 +185,39 @@ def build_parser() -> argparse.ArgumentParser:
                     help="start from this checkpoint's weights (RUN/best, or 'pretrained')")
     tr.add_argument("--resume", action="store_true", help="continue from RUN/last")
 
-    ft = sub.add_parser("finetune", help="improve an executor with RL (PPO + BC regulariser)")
+    ft = sub.add_parser("finetune", help="improve an executor with RL on every colour pair "
+                                         "(success-filtered self-imitation, or PPO + BC "
+                                         "regulariser)")
     ft.add_argument("--policy", type=Path, required=True, help="executor checkpoint (RUN/best)")
     ft.add_argument("--out", type=Path, required=True, help="run directory")
+    ft.add_argument("--algo", choices=("self-imitation", "ppo"), default="self-imitation",
+                    help="self-imitation: rounds of noisy rollouts, BC on the successes and "
+                         "the BC data; ppo: PPO on a frozen encoder with a BC penalty")
     ft.add_argument("--pairs", type=_pairs, default=_pairs("all"),
                     help="comma-separated TOP-on-BOTTOM pairs, or 'all' for the six")
     ft.add_argument("--sets", type=_sets, default=("cubes",),
                     help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
-    ft.add_argument("--steps", type=_positive, default=100_000, help="environment steps")
     ft.add_argument("--num-envs", type=_positive, default=2, help="environment processes")
-    ft.add_argument("--bc-coef", type=float, default=1.0, help="weight of the BC regulariser")
-    ft.add_argument("--bc-grip-weight", type=float, default=0.1,
-                    help="weight of the grip-logit error inside the BC regulariser")
-    ft.add_argument("--lr", type=float, default=3e-4)
-    ft.add_argument("--eval-every", type=_positive, default=20_000, help="env steps")
+    ft.add_argument("--lr", type=float, default=None,
+                    help="learning rate (default 1e-4 self-imitation, 3e-4 ppo)")
     ft.add_argument("--eval-episodes", type=_positive, default=2, help="per pair and set")
     ft.add_argument("--seed", type=int, default=0)
     ft.add_argument("--resume", action="store_true", help="continue from RUN/last")
+    si = ft.add_argument_group("self-imitation")
+    si.add_argument("--rounds", type=_positive, default=3, help="rollout-then-train rounds")
+    si.add_argument("--episodes", type=_positive, default=240, help="rollouts per round")
+    si.add_argument("--round-steps", type=_positive, default=1000,
+                    help="optimiser steps after each round")
+    si.add_argument("--noise", type=float, default=0.1,
+                    help="std of the velocity noise while rolling out")
+    si.add_argument("--dataset", type=Path, default=None,
+                    help="the BC dataset kept as anchor (default: the policy's run's)")
+    ppo = ft.add_argument_group("ppo")
+    ppo.add_argument("--steps", type=_positive, default=100_000, help="environment steps")
+    ppo.add_argument("--bc-coef", type=float, default=1.0, help="weight of the BC regulariser")
+    ppo.add_argument("--bc-grip-weight", type=float, default=0.1,
+                     help="weight of the grip-logit error inside the BC regulariser")
+    ppo.add_argument("--eval-every", type=_positive, default=20_000, help="env steps")
     return parser
 
 
@@ -292,14 +308,26 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"run: {run} (best policy in {run / 'best'})")
             return 0
         if args.command == "finetune":
-            from de_distill.distill.finetune import FinetuneConfig, finetune
+            lr = {} if args.lr is None else {"lr": args.lr}
+            if args.algo == "ppo":
+                from de_distill.distill.finetune import FinetuneConfig, finetune
 
-            run = finetune(FinetuneConfig(
-                policy=str(args.policy), out=str(args.out), pairs=args.pairs, sets=args.sets,
-                steps=args.steps, num_envs=args.num_envs, bc_coef=args.bc_coef,
-                bc_grip_weight=args.bc_grip_weight, lr=args.lr,
-                eval_every=args.eval_every, eval_episodes=args.eval_episodes, seed=args.seed,
-                resume=args.resume))
+                run = finetune(FinetuneConfig(
+                    policy=str(args.policy), out=str(args.out), pairs=args.pairs,
+                    sets=args.sets, steps=args.steps, num_envs=args.num_envs,
+                    bc_coef=args.bc_coef, bc_grip_weight=args.bc_grip_weight,
+                    eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                    seed=args.seed, resume=args.resume, **lr))
+            else:
+                from de_distill.distill.self_imitation import SelfImitationConfig, self_imitate
+
+                run = self_imitate(SelfImitationConfig(
+                    policy=str(args.policy), out=str(args.out),
+                    dataset=str(args.dataset or ""), pairs=args.pairs, sets=args.sets,
+                    rounds=args.rounds, episodes=args.episodes, steps=args.round_steps,
+                    noise=args.noise, num_envs=args.num_envs,
+                    eval_episodes=args.eval_episodes, seed=args.seed, resume=args.resume,
+                    **lr))
             print(f"run: {run} (best policy in {run / 'best'})")
             return 0
         if args.command == "publish":

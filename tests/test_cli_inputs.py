@@ -93,6 +93,9 @@ FLAGS = [
     ("finetune", "--bc-coef", NOT_FLOAT), ("finetune", "--bc-grip-weight", NOT_FLOAT),
     ("finetune", "--lr", NOT_FLOAT),
     ("finetune", "--eval-every", NOT_POSITIVE), ("finetune", "--eval-episodes", NOT_POSITIVE),
+    ("finetune", "--algo", _choice(("self-imitation", "ppo"))),
+    ("finetune", "--rounds", NOT_POSITIVE), ("finetune", "--episodes", NOT_POSITIVE),
+    ("finetune", "--round-steps", NOT_POSITIVE), ("finetune", "--noise", NOT_FLOAT),
     ("demo", "--episodes", NOT_POSITIVE), ("demo", "--steps", NOT_POSITIVE),
     ("demo", "--eval-episodes", NOT_POSITIVE),
 ]

@@ -31,7 +31,7 @@ from de_distill.distill.modeling_monolithic import MonolithicPolicy
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, StudentTeacher, load_policy
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
-from de_distill.sim.seeds import SELECTION_SEED, dagger_seed
+from de_distill.sim.seeds import FINETUNE_SELECTION_SEED, SELECTION_SEED, dagger_seed
 from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import run_episode
@@ -135,7 +135,7 @@ def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> 
     return out.reshape(b, c, ch, h, w)
 
 
-def _batch(cache: FrameCache, idx: torch.Tensor, cameras, shift: int, gen) -> dict:
+def frame_batch(cache: FrameCache, idx: torch.Tensor, cameras, shift: int, gen) -> dict:
     images = random_shift(cache.images[idx], shift, gen)
     batch = {camera_key(c): images[:, k] for k, c in enumerate(cameras)}
     return batch | {STATE: cache.state[idx], ACTION: cache.action[idx]}
@@ -156,6 +156,14 @@ def evaluate(policy: ExecutorPolicy, sets: tuple[str, ...], task: StackTask, epi
         env.close()
     torch.set_num_threads(threads)
     return rates
+
+
+def evaluate_pairs(policy: ExecutorPolicy, pairs: tuple[str, ...], sets: tuple[str, ...],
+                   episodes: int,
+                   seed: int = FINETUNE_SELECTION_SEED) -> dict[str, dict[str, float]]:
+    """Fine-tuning's closed-loop checks: success per pair and set."""
+    return {pair: evaluate(policy, sets, StackTask.parse(pair), episodes, seed=seed)
+            for pair in pairs}
 
 
 def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...],
@@ -363,7 +371,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             policy.train()
         idx = torch.randint(0, len(cache), (cfg.batch_size,), generator=gen)
         batch = {k: v.to(accelerator.device)
-                 for k, v in _batch(cache, idx, cameras, cfg.shift, gen).items()}
+                 for k, v in frame_batch(cache, idx, cameras, cfg.shift, gen).items()}
         # autocast here, not Accelerator(mixed_precision=...): Accelerate's state is
         # process-wide and refuses a second run in the same process with another precision
         with torch.autocast(accelerator.device.type, dtype=torch.bfloat16,

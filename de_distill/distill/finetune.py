@@ -24,12 +24,11 @@ from torchrl.objectives.value.functional import generalized_advantage_estimate
 from tqdm import tqdm
 
 from de_distill.distill.actor_critic import ActorCritic
-from de_distill.distill.bc import evaluate, load_optimizer, save_checkpoint
+from de_distill.distill.bc import evaluate_pairs, load_optimizer, save_checkpoint
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.policy_teacher import load_policy
 from de_distill.distill.rl_env import PRIVILEGED_NAMES, make_vector_env
-from de_distill.sim.seeds import FINETUNE_SELECTION_SEED
-from de_distill.sim.task import ALL_PAIRS, StackTask
+from de_distill.sim.task import ALL_PAIRS
 
 
 @dataclass
@@ -138,13 +137,6 @@ def _true_next(obs: dict[str, np.ndarray], done: np.ndarray,
     return fixed
 
 
-def _evaluate(ac: ActorCritic, cfg: FinetuneConfig) -> dict[str, dict[str, float]]:
-    """Success of the saved policy per pair and set (``FINETUNE_SELECTION_SEED``+)."""
-    sets = cfg.eval_sets or cfg.sets
-    return {pair: evaluate(ac.policy, sets, StackTask.parse(pair), cfg.eval_episodes,
-                           seed=FINETUNE_SELECTION_SEED) for pair in cfg.pairs}
-
-
 def finetune(cfg: FinetuneConfig, progress: bool = True) -> Path:
     """Fine-tune ``cfg.policy`` with PPO; returns the run directory (best in ``best/``)."""
     from torch.utils.tensorboard import SummaryWriter
@@ -185,7 +177,8 @@ def finetune(cfg: FinetuneConfig, progress: bool = True) -> Path:
 
     def evaluate_and_checkpoint() -> None:
         nonlocal best
-        rates = _evaluate(ac, cfg)
+        rates = evaluate_pairs(ac.policy, cfg.pairs, cfg.eval_sets or cfg.sets,
+                               cfg.eval_episodes)
         score = float(np.mean([r for per in rates.values() for r in per.values()]))
         history.append({"step": step, "success": rates, "mean": score})
         tb.add_scalar("eval/success", score, step)

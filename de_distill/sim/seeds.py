@@ -12,6 +12,8 @@ FINETUNE_SWEEP_SEED = 50_000
 FINETUNE_SELECTION_SEED = 60_000
 """Fine-tuning's closed-loop checks: not BC's, whose layouts the BC checkpoint was picked on
 (its score there is biased upwards, and fine-tuning would have to beat that)."""
+SELF_IMITATION_SEED = 70_000
+"""Self-imitation rounds: see :func:`self_imitation_seed`."""
 EVAL_SEED = 100_000
 """Sweeps (``de-distill eval``) by default."""
 
@@ -23,3 +25,12 @@ def dagger_seed(round_index: int, rank: int = 0, processes: int = 1) -> int:
         raise ValueError(f"DAgger round {round_index} of process {rank}/{processes} would reuse "
                          "evaluation seeds: use at most 30 rounds x processes")
     return DAGGER_SEED + 1000 * slot
+
+
+def self_imitation_seed(round_index: int) -> int:
+    """First seed of a self-imitation round (its environments' first resets; later episodes
+    follow from their generators); room for 30 rounds before the evaluation seeds."""
+    if round_index >= 30:
+        raise ValueError(f"self-imitation round {round_index} would reuse evaluation seeds: "
+                         "use at most 30 rounds")
+    return SELF_IMITATION_SEED + 1000 * round_index

@@ -11,7 +11,7 @@ from de_distill.cli import main
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
-from de_distill.distill.bc import FrameCache, TrainConfig, _batch, random_shift, train
+from de_distill.distill.bc import FrameCache, TrainConfig, frame_batch, random_shift, train
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 
 
@@ -32,7 +32,7 @@ def _losses(policy, rendered) -> tuple[float, float]:
     """BC loss over every frame of the dataset: the trained policy's and an untrained one's."""
     dataset = open_dataset(rendered)
     cache = FrameCache(dataset, policy.config.cameras)
-    batch = _batch(cache, torch.arange(len(cache)), policy.config.cameras, 0, None)
+    batch = frame_batch(cache, torch.arange(len(cache)), policy.config.cameras, 0, None)
     fresh = type(policy)(policy.config, dataset_stats=dataset.meta.stats)
     with torch.no_grad():
         return float(policy.forward(batch)[0]), float(fresh.forward(batch)[0])

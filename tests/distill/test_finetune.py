@@ -124,13 +124,15 @@ def test_finetune_runs_checkpoints_resumes_and_regulariser_holds_bc(bc_policy, t
     assert isinstance(load_policy(free / "best"), ExecutorPolicy)
 
 
-def test_finetune_cli_rejects_bad_input(bc_policy, tmp_path, capsys):
-    assert main(["finetune", "--policy", str(tmp_path / "nope"), "--out",
+@pytest.mark.parametrize("algo", ["ppo", "self-imitation"])
+def test_finetune_cli_rejects_bad_input(bc_policy, tmp_path, capsys, algo):
+    assert main(["finetune", "--algo", algo, "--policy", str(tmp_path / "nope"), "--out",
                  str(tmp_path / "run")]) == 2
     assert "not a de-distill checkpoint" in capsys.readouterr().err
     mono = tmp_path / "mono"
     MonolithicPolicy(MonolithicConfig()).save_pretrained(mono)
-    assert main(["finetune", "--policy", str(mono), "--out", str(tmp_path / "run")]) == 2
+    assert main(["finetune", "--algo", algo, "--policy", str(mono), "--out",
+                 str(tmp_path / "run")]) == 2
     assert "needs a D/E executor" in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
     with pytest.raises(SystemExit) as exc:

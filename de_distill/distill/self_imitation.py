@@ -1,0 +1,273 @@
+"""RL fine-tuning by success-filtered self-imitation (reward-weighted regression, 0/1 return).
+
+Read top to bottom: every hyper-parameter lives in :class:`SelfImitationConfig`. Each round
+rolls the executor out in ``num_envs`` processes over random colour pairs and object sets
+(the fine-tuning environments of :mod:`rl_env`), its velocities perturbed by Gaussian noise
+and its grip drawn from its own probability; keeps the episodes that succeeded; and
+behaviour-clones the *whole* network (encoder included) on the BC dataset plus every success
+kept so far. With the episode's success as its return, reward-weighted regression's M-step
+(Peters & Schaal, 2007) is exactly maximum likelihood on the successful samples; the BC
+frames stay in the data as the anchor that keeps the policy near what it learnt. After each
+round the policy is evaluated on every pair and set; ``best/`` and ``last/`` are kept as in
+behaviour cloning.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from de_distill.datasets.features import camera_key
+from de_distill.datasets.reading import open_dataset
+from de_distill.datasets.staging import write_npz
+from de_distill.distill.bc import (
+    MIXED_PRECISION,
+    FrameCache,
+    evaluate_pairs,
+    frame_batch,
+    load_optimizer,
+    save_checkpoint,
+)
+from de_distill.distill.modeling_executor import ExecutorPolicy
+from de_distill.distill.policy_teacher import load_policy
+from de_distill.distill.rl_env import make_vector_env
+from de_distill.sim.seeds import self_imitation_seed
+from de_distill.sim.task import ALL_PAIRS
+
+
+@dataclass
+class SelfImitationConfig:
+    """Everything a self-imitation run needs (saved as ``RUN/self_imitation_config.json``)."""
+
+    policy: str
+    """Behaviour-cloned executor checkpoint (``RUN/best`` or ``RUN/last``)."""
+    out: str
+    """Run directory: ``best/``, ``last/``, ``rounds/round_K.npz`` (the successes), ``tb/``."""
+    dataset: str = ""
+    """The BC dataset (rendered views) kept as the anchor; default: the one ``policy``'s run
+    trained on (its ``train_config.json``)."""
+    pairs: tuple[str, ...] = tuple(p.name for p in ALL_PAIRS)
+    """Colour pairs drawn per episode (``TOP-on-BOTTOM``)."""
+    sets: tuple[str, ...] = ("cubes",)
+    """Object sets drawn per episode."""
+    rounds: int = 3
+    """Rounds of rollouts then training."""
+    episodes: int = 240
+    """Episodes rolled out per round (all environments together)."""
+    noise: float = 0.1
+    """Standard deviation of the Gaussian noise on the velocities while rolling out (the
+    exploration whose successes are imitated; 0 imitates the policy's own means)."""
+    steps: int = 1000
+    """Optimiser steps after each round."""
+    batch_size: int = 256
+    """Samples per step, drawn uniformly from the BC frames and the successes."""
+    lr: float = 1e-4
+    """AdamW learning rate (constant)."""
+    weight_decay: float = 1e-4
+    """AdamW weight decay."""
+    shift: int = 3
+    """Random-shift augmentation, as in behaviour cloning."""
+    num_envs: int = 2
+    """Environment processes (one per core)."""
+    max_steps: int = 400
+    """Episode length."""
+    eval_episodes: int = 2
+    """Episodes per pair and evaluation set after each round (``FINETUNE_SELECTION_SEED``+)."""
+    eval_sets: tuple[str, ...] = ()
+    """Sets to evaluate on (default: ``sets``)."""
+    mixed_precision: str = "bf16"
+    """``bf16`` autocast for the training steps (see ``TrainConfig``), or ``no``."""
+    threads: int = 2
+    """Torch intra-op threads while training (rollouts use one)."""
+    seed: int = 0
+    """Seed of the noise, grip draws, sampling and augmentation."""
+    resume: bool = False
+    """Continue from ``RUN/last`` (a round collected but not trained on is reused)."""
+    extra: dict = field(default_factory=dict)
+    """Free-form notes stored with the run."""
+
+
+def successful_episodes(frames: list[list[tuple]], success: list[bool]) -> list[list[tuple]]:
+    """The episodes whose return (success) is 1: RWR's weights for a 0/1 return."""
+    return [episode for episode, won in zip(frames, success, strict=True) if won]
+
+
+@torch.no_grad()
+def explore(policy: ExecutorPolicy, views: torch.Tensor, state: torch.Tensor, noise: float,
+            generator: torch.Generator) -> torch.Tensor:
+    """Exploration actions (B, 5): velocities tanh-mean + N(0, noise^2) clipped to [-1, 1],
+    grip closed (+1) with the policy's probability, open (-1) otherwise.
+
+    ``views``: uint8 (B, cameras, H, W, 3) as the environment gives them.
+    """
+    state = (state.float() - policy.state_mean) / policy.state_std
+    velocity, logit = policy.net(views.permute(0, 1, 4, 2, 3), state)
+    velocity = velocity + noise * torch.randn(velocity.shape, generator=generator)
+    close = torch.rand(logit.shape, generator=generator) < torch.sigmoid(logit)
+    return torch.cat([velocity.clamp(-1, 1), torch.where(close, 1.0, -1.0)[:, None]], 1)
+
+
+def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
+                  generator: torch.Generator,
+                  progress: bool) -> dict[str, np.ndarray]:
+    """Roll out ``cfg.episodes`` episodes; returns the successes' frames (``images`` uint8
+    (n, cameras, H, W, 3), ``state``, ``action``, ``cell`` ``SET/PAIR``), every episode's
+    ``episode_cell`` and ``episode_success``, and the round's ``env_steps``."""
+    envs = make_vector_env(cfg.num_envs, pairs=cfg.pairs, sets=cfg.sets,
+                           representation=policy.config.representation,
+                           backend=policy.config.backend, cameras=policy.config.cameras,
+                           image_size=policy.config.image_size, max_steps=cfg.max_steps)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # batch-of-two inference: the cores belong to the environments
+    running: list[list[tuple]] = [[] for _ in range(cfg.num_envs)]
+    finished, success, cells, env_steps = [], [], [], 0
+    bar = tqdm(total=cfg.episodes, desc="rollouts", unit="ep", disable=not progress)
+    try:
+        obs, _ = envs.reset(seed=seed)
+        while len(finished) < cfg.episodes:
+            action = explore(policy, torch.from_numpy(obs["views"]),
+                             torch.from_numpy(obs["state"]), cfg.noise, generator)
+            for i in range(cfg.num_envs):
+                running[i].append((obs["views"][i].copy(), obs["state"][i].copy(),
+                                   action[i].numpy()))
+            obs, _, terminated, truncated, info = envs.step(action.numpy())
+            env_steps += cfg.num_envs
+            for i in np.flatnonzero(terminated | truncated):
+                if len(finished) < cfg.episodes:
+                    finished.append(running[i])
+                    success.append(bool(info["final_info"]["success"][i]))
+                    cells.append(f'{info["final_info"]["object_set"][i]}/'
+                                 f'{info["final_info"]["pair"][i]}')
+                    bar.update()
+                    bar.set_postfix(success=f"{np.mean(success):.0%}")
+                running[i] = []
+    finally:
+        envs.close()
+        bar.close()
+        torch.set_num_threads(threads)
+    for episode, cell in zip(finished, cells, strict=True):
+        for k, frame in enumerate(episode):
+            episode[k] = (*frame, cell)
+    kept = [frame for episode in successful_episodes(finished, success) for frame in episode]
+    cams, size = len(policy.config.cameras), policy.config.image_size
+    arrays = {
+        "images": np.stack([f[0] for f in kept]) if kept
+        else np.zeros((0, cams, size, size, 3), np.uint8),
+        "state": np.stack([f[1] for f in kept]) if kept
+        else np.zeros((0, policy.config.state_dim), np.float32),
+        "action": np.stack([f[2] for f in kept]) if kept else np.zeros((0, 5), np.float32),
+        "cell": np.array([f[3] for f in kept], dtype=np.str_),
+    }
+    return arrays | {"episode_cell": np.array(cells, dtype=np.str_),
+                     "episode_success": np.array(success, dtype=bool),
+                     "env_steps": np.array(env_steps)}
+
+
+def _anchor_dataset(cfg: SelfImitationConfig) -> str:
+    if cfg.dataset:
+        return cfg.dataset
+    config = Path(cfg.policy).parent / "train_config.json"
+    if not config.is_file():
+        raise ValueError(f"no --dataset given and {config} is missing; pass the BC dataset "
+                         "the policy was trained on as --dataset")
+    return json.loads(config.read_text())["dataset"]
+
+
+def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
+    """Fine-tune ``cfg.policy`` by self-imitation; returns the run directory (``best/``)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    if cfg.noise < 0:
+        raise ValueError(f"--noise {cfg.noise} is negative; give a standard deviation >= 0")
+    if cfg.mixed_precision not in MIXED_PRECISION:
+        raise ValueError(f"unknown mixed_precision {cfg.mixed_precision!r}; choose from "
+                         f"{', '.join(MIXED_PRECISION)}")
+    run = Path(cfg.out)
+    if (run / "last").exists() and not cfg.resume:
+        raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
+    if cfg.resume and not (run / "last").exists():
+        raise FileNotFoundError(f"nothing to resume in {run}: no {run / 'last'}")
+    policy = load_policy(run / "last" if cfg.resume else cfg.policy)
+    if not isinstance(policy, ExecutorPolicy) or policy.config.representation == "rgb":
+        raise ValueError(f"{cfg.policy} is a monolithic policy; fine-tuning needs a D/E "
+                         "executor (de-distill train --arch executor)")
+    dataset = open_dataset(_anchor_dataset(cfg))
+    cameras = policy.config.cameras
+    missing = [c for c in cameras if camera_key(c) not in dataset.meta.features]
+    if missing:
+        raise ValueError(f"the BC dataset has no {', '.join(missing)} views the policy needs; "
+                         "pass the dataset it was trained on as --dataset")
+    torch.manual_seed(cfg.seed)
+    torch.set_num_threads(cfg.threads)
+    optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    done, best, history, rollout = 0, -1.0, [], {}
+    if cfg.resume:
+        saved = load_optimizer(run / "last", optimizer)
+        done, best, history = saved["round"], saved["best"], saved["history"]
+    run.mkdir(parents=True, exist_ok=True)
+    (run / "self_imitation_config.json").write_text(json.dumps(asdict(cfg), indent=1))
+    tb = SummaryWriter(run / "tb")
+    sets = cfg.eval_sets or cfg.sets
+
+    def evaluate_and_checkpoint() -> None:
+        nonlocal best
+        policy.eval()
+        rates = evaluate_pairs(policy, cfg.pairs, sets, cfg.eval_episodes)
+        score = float(np.mean([r for per in rates.values() for r in per.values()]))
+        history.append({"round": done, "success": rates, "mean": score} | rollout)
+        tb.add_scalar("eval/success", score, done)
+        if score > best:
+            best = score
+            save_checkpoint(run / "best", policy)
+        save_checkpoint(run / "last", policy, optimizer,
+                        {"round": done, "best": best, "history": history})
+
+    def round_file(k: int) -> Path:
+        return run / "rounds" / f"round_{k}.npz"
+
+    cache = FrameCache(dataset, cameras)
+    anchor_frames = len(cache)
+    for k in range(done):
+        with np.load(round_file(k)) as kept:
+            cache.add(kept["images"], kept["state"], kept["action"])
+    gen = torch.Generator().manual_seed(cfg.seed + 7919 * done)
+    try:
+        if done == 0 and not cfg.resume:  # the BC policy's own score: best/ never falls below
+            evaluate_and_checkpoint()
+        while done < cfg.rounds:
+            if round_file(done).is_file():  # collected before an interruption
+                with np.load(round_file(done)) as saved_round:
+                    kept = dict(saved_round)
+            else:
+                policy.eval()
+                kept = rollout_round(policy, cfg, self_imitation_seed(done), gen, progress)
+                round_file(done).parent.mkdir(parents=True, exist_ok=True)
+                write_npz(round_file(done), kept, compress=False)
+            rollout = {"rollout_episodes": len(kept["episode_success"]),
+                       "rollout_successes": int(kept["episode_success"].sum()),
+                       "rollout_env_steps": int(kept["env_steps"])}
+            tb.add_scalar("rollout/success", kept["episode_success"].mean(), done)
+            cache.add(kept["images"], kept["state"], kept["action"])
+            tb.add_scalar("rollout/kept_frames", len(cache) - anchor_frames, done)
+            policy.train()
+            for _ in tqdm(range(cfg.steps), desc=f"round {done + 1}/{cfg.rounds}", unit="step",
+                          disable=not progress):
+                idx = torch.randint(0, len(cache), (cfg.batch_size,), generator=gen)
+                batch = frame_batch(cache, idx, cameras, cfg.shift, gen)
+                with torch.autocast("cpu", dtype=torch.bfloat16,
+                                    enabled=cfg.mixed_precision == "bf16"):
+                    loss, parts = policy(batch)
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+            tb.add_scalar("loss/total", loss.item(), done + 1)
+            done += 1
+            evaluate_and_checkpoint()
+    finally:
+        tb.close()
+    return run

@@ -1,0 +1,129 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from de_distill.cli import main
+from de_distill.datasets.collect import CollectConfig, collect
+from de_distill.datasets.reading import open_dataset
+from de_distill.datasets.render import RenderConfig, render_dataset
+from de_distill.distill import ExecutorConfig, ExecutorPolicy
+from de_distill.distill.policy_teacher import load_policy
+from de_distill.distill.self_imitation import (
+    SelfImitationConfig,
+    explore,
+    self_imitate,
+    successful_episodes,
+)
+
+
+@pytest.fixture(scope="module")
+def anchor(tmp_path_factory):
+    """A one-episode views dataset and an untrained executor checkpoint matching it."""
+    root = tmp_path_factory.mktemp("si")
+    rgb = collect(CollectConfig(out=str(root / "rgb"), episodes=1, use_videos=False),
+                  progress=False)
+    views = render_dataset(RenderConfig(input=str(rgb), out=str(root / "views")),
+                           progress=False)
+    torch.manual_seed(0)
+    policy = ExecutorPolicy(ExecutorConfig(trained_task="stack red on blue"),
+                            dataset_stats=open_dataset(views).meta.stats)
+    policy.save_pretrained(root / "policy")
+    return views, root / "policy"
+
+
+def _cfg(anchor, out, **kw) -> SelfImitationConfig:
+    views, policy = anchor
+    base = dict(policy=str(policy), out=str(out), dataset=str(views), pairs=("green-on-red",),
+                sets=("cubes",), rounds=1, episodes=2, steps=20, batch_size=16, num_envs=1,
+                max_steps=30, eval_episodes=1, mixed_precision="no")
+    return SelfImitationConfig(**(base | kw))
+
+
+def test_only_successful_episodes_are_kept():
+    episodes = [["a1", "a2"], ["b1"], ["c1", "c2", "c3"]]
+    assert successful_episodes(episodes, [True, False, True]) == [["a1", "a2"],
+                                                                  ["c1", "c2", "c3"]]
+    assert successful_episodes(episodes, [False] * 3) == []
+    with pytest.raises(ValueError):
+        successful_episodes(episodes, [True])
+
+
+def test_exploration_noise_and_grip_draws():
+    torch.manual_seed(0)
+    policy = ExecutorPolicy(ExecutorConfig())
+    views = torch.randint(0, 255, (512, 3, 64, 64, 3), dtype=torch.uint8)
+    state = torch.randn(512, 8)
+    mean, logit = policy.net(views.permute(0, 1, 4, 2, 3),
+                             (state - policy.state_mean) / policy.state_std)
+    greedy = explore(policy, views, state, 0.0, torch.Generator().manual_seed(1))
+    torch.testing.assert_close(greedy[:, :4], mean.detach())
+    noisy = explore(policy, views, state, 0.2, torch.Generator().manual_seed(1))
+    # untrained means sit near 0, so clipping to [-1, 1] hardly touches N(0, 0.2^2)
+    assert (noisy[:, :4] - mean).std().item() == pytest.approx(0.2, rel=0.1)
+    assert set(noisy[:, 4].tolist()) == {-1.0, 1.0}
+    closed = (noisy[:, 4] > 0).float().mean().item()
+    assert closed == pytest.approx(torch.sigmoid(logit).mean().item(), abs=0.07)
+
+
+def _history(run):
+    return json.loads((run / "last" / "train_state.json").read_text())["history"]
+
+
+def test_runs_checkpoints_and_resumes_reusing_a_collected_round(anchor, tmp_path):
+    run = self_imitate(_cfg(anchor, tmp_path / "run"), progress=False)
+    history = _history(run)
+    assert [h["round"] for h in history] == [0, 1]
+    assert history[1]["rollout_episodes"] == 2 and history[1]["rollout_env_steps"] == 60
+    assert history[1]["rollout_successes"] == 0  # an untrained policy: nothing to imitate
+    with np.load(run / "rounds" / "round_0.npz") as kept:
+        assert kept["images"].shape == (0, 3, 64, 64, 3) and kept["cell"].shape == (0,)
+        assert list(kept["episode_cell"]) == ["cubes/green-on-red"] * 2
+        assert not kept["episode_success"].any()
+    assert {p.name for p in (run / "best").iterdir()} >= {"config.json", "model.safetensors"}
+    with pytest.raises(FileExistsError, match="--resume"):
+        self_imitate(_cfg(anchor, run), progress=False)
+    # round 1 was collected, then the run stopped: resuming trains on it, no new rollouts
+    (run / "rounds" / "round_1.npz").write_bytes((run / "rounds" / "round_0.npz").read_bytes())
+    stamp = (run / "rounds" / "round_1.npz").stat().st_mtime_ns
+    self_imitate(_cfg(anchor, run, rounds=2, resume=True), progress=False)
+    assert [h["round"] for h in _history(run)] == [0, 1, 2]
+    assert (run / "rounds" / "round_1.npz").stat().st_mtime_ns == stamp
+    assert not (run / "rounds" / "round_2.npz").exists()
+
+
+def test_the_kept_successes_are_imitated(anchor, tmp_path):
+    """A round's successes (here: planted frames whose action is a fixed command) pull the
+    policy towards their actions, the BC frames staying in the batch."""
+    run = tmp_path / "run"
+    rng = np.random.default_rng(0)
+    images = rng.integers(0, 255, (256, 3, 64, 64, 3), dtype=np.uint8)
+    state = rng.normal(size=(256, 8)).astype(np.float32)
+    target = np.array([0.8, -0.8, 0.5, 0.0, 1.0], np.float32)
+    (run / "rounds").mkdir(parents=True)
+    np.savez(run / "rounds" / "round_0.npz", images=images, state=state,
+             action=np.tile(target, (256, 1)), cell=np.array(["cubes/green-on-red"] * 256),
+             episode_cell=np.array(["cubes/green-on-red"] * 2),
+             episode_success=np.array([True, False]), env_steps=300)
+
+    @torch.no_grad()
+    def error(policy) -> float:
+        s = (torch.from_numpy(state) - policy.state_mean) / policy.state_std
+        velocity, _ = policy.net(torch.from_numpy(images).permute(0, 1, 4, 2, 3), s)
+        return float(((velocity - torch.from_numpy(target[:4])) ** 2).mean())
+
+    self_imitate(_cfg(anchor, run, steps=80, lr=1e-3), progress=False)
+    before, after = error(load_policy(anchor[1])), error(load_policy(run / "last"))
+    assert after < 0.25 * before
+
+
+def test_cli_errors_are_one_line(anchor, tmp_path, capsys):
+    views, policy = anchor
+    code = main(["finetune", "--policy", str(policy), "--out", str(tmp_path / "x"),
+                 "--noise", "-1", "--dataset", str(views)])
+    assert code != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--noise" in err[0]
+    code = main(["finetune", "--policy", str(tmp_path), "--out", str(tmp_path / "y")])
+    assert code != 0 and "de-distill checkpoint" in capsys.readouterr().err
