@@ -210,6 +210,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="optimiser steps after each round")
     si.add_argument("--noise", type=float, default=0.1,
                     help="std of the velocity noise while rolling out")
+    si.add_argument("--cell-weighting", choices=("uniform", "inverse-success"),
+                    default="uniform",
+                    help="inverse-success: a success weighs 1/(its cell's success rate)")
     si.add_argument("--dataset", type=Path, default=None,
                     help="the BC dataset kept as anchor (default: the policy's run's)")
     ppo = ft.add_argument_group("ppo")
@@ -325,7 +328,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     policy=str(args.policy), out=str(args.out),
                     dataset=str(args.dataset or ""), pairs=args.pairs, sets=args.sets,
                     rounds=args.rounds, episodes=args.episodes, steps=args.round_steps,
-                    noise=args.noise, num_envs=args.num_envs,
+                    noise=args.noise, cell_weighting=args.cell_weighting,
+                    num_envs=args.num_envs,
                     eval_episodes=args.eval_episodes, seed=args.seed, resume=args.resume,
                     **lr))
             print(f"run: {run} (best policy in {run / 'best'})")

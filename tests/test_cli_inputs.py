@@ -96,6 +96,7 @@ FLAGS = [
     ("finetune", "--algo", _choice(("self-imitation", "ppo"))),
     ("finetune", "--rounds", NOT_POSITIVE), ("finetune", "--episodes", NOT_POSITIVE),
     ("finetune", "--round-steps", NOT_POSITIVE), ("finetune", "--noise", NOT_FLOAT),
+    ("finetune", "--cell-weighting", _choice(("uniform", "inverse-success"))),
     ("demo", "--episodes", NOT_POSITIVE), ("demo", "--steps", NOT_POSITIVE),
     ("demo", "--eval-episodes", NOT_POSITIVE),
 ]

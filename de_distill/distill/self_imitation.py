@@ -65,7 +65,12 @@ class SelfImitationConfig:
     steps: int = 1000
     """Optimiser steps after each round."""
     batch_size: int = 256
-    """Samples per step, drawn uniformly from the BC frames and the successes."""
+    """Samples per step, drawn from the BC frames and the successes (see ``cell_weighting``)."""
+    cell_weighting: str = "uniform"
+    """``uniform``: every frame equally likely; ``inverse-success``: a success's frames weigh
+    1/p, p its (set, pair) cell's success rate in its round, scaled so that the successes
+    together weigh as much as under ``uniform`` - RWR's step for the mean *log* success over
+    cells, which puts the cells that fail most first."""
     lr: float = 1e-4
     """AdamW learning rate (constant)."""
     weight_decay: float = 1e-4
@@ -92,9 +97,24 @@ class SelfImitationConfig:
     """Free-form notes stored with the run."""
 
 
+CELL_WEIGHTINGS = ("uniform", "inverse-success")
+"""Values of ``SelfImitationConfig.cell_weighting``."""
+
+
 def successful_episodes(frames: list[list[tuple]], success: list[bool]) -> list[list[tuple]]:
     """The episodes whose return (success) is 1: RWR's weights for a 0/1 return."""
     return [episode for episode, won in zip(frames, success, strict=True) if won]
+
+
+def success_weights(frame_cell: np.ndarray, episode_cell: np.ndarray,
+                    episode_success: np.ndarray) -> np.ndarray:
+    """``inverse-success`` weights of one round's kept frames, mean 1: 1/p of their cell."""
+    if len(frame_cell) == 0:
+        return np.zeros(0)
+    cells, index = np.unique(episode_cell, return_inverse=True)
+    rate = np.bincount(index, weights=episode_success) / np.bincount(index)
+    weights = 1.0 / rate[np.searchsorted(cells, frame_cell)]
+    return weights / weights.mean()
 
 
 @torch.no_grad()
@@ -168,6 +188,15 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
                      "env_steps": np.array(env_steps)}
 
 
+def rollout_summary(kept: dict[str, np.ndarray]) -> dict:
+    """A round's episodes, successes, environment steps and [successes, episodes] per cell."""
+    cells, success = kept["episode_cell"], kept["episode_success"]
+    return {"rollout_episodes": len(success), "rollout_successes": int(success.sum()),
+            "rollout_env_steps": int(kept["env_steps"]),
+            "rollout_cells": {c: [int(success[cells == c].sum()), int((cells == c).sum())]
+                              for c in sorted(set(cells))}}
+
+
 def _anchor_dataset(cfg: SelfImitationConfig) -> str:
     if cfg.dataset:
         return cfg.dataset
@@ -184,6 +213,9 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
 
     if cfg.noise < 0:
         raise ValueError(f"--noise {cfg.noise} is negative; give a standard deviation >= 0")
+    if cfg.cell_weighting not in CELL_WEIGHTINGS:
+        raise ValueError(f"unknown --cell-weighting {cfg.cell_weighting!r}; choose from "
+                         f"{', '.join(CELL_WEIGHTINGS)}")
     if cfg.mixed_precision not in MIXED_PRECISION:
         raise ValueError(f"unknown mixed_precision {cfg.mixed_precision!r}; choose from "
                          f"{', '.join(MIXED_PRECISION)}")
@@ -232,9 +264,17 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
 
     cache = FrameCache(dataset, cameras)
     anchor_frames = len(cache)
+    weights = [np.ones(anchor_frames)]  # sampling weight of every frame in the cache
+
+    def add(kept: dict[str, np.ndarray]) -> None:
+        cache.add(kept["images"], kept["state"], kept["action"])
+        weights.append(success_weights(kept["cell"], kept["episode_cell"],
+                                       kept["episode_success"])
+                       if cfg.cell_weighting == "inverse-success" else np.ones(len(kept["cell"])))
+
     for k in range(done):
         with np.load(round_file(k)) as kept:
-            cache.add(kept["images"], kept["state"], kept["action"])
+            add(dict(kept))
     gen = torch.Generator().manual_seed(cfg.seed + 7919 * done)
     try:
         if done == 0 and not cfg.resume:  # the BC policy's own score: best/ never falls below
@@ -248,16 +288,18 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
                 kept = rollout_round(policy, cfg, self_imitation_seed(done), gen, progress)
                 round_file(done).parent.mkdir(parents=True, exist_ok=True)
                 write_npz(round_file(done), kept, compress=False)
-            rollout = {"rollout_episodes": len(kept["episode_success"]),
-                       "rollout_successes": int(kept["episode_success"].sum()),
-                       "rollout_env_steps": int(kept["env_steps"])}
+            rollout = rollout_summary(kept)
             tb.add_scalar("rollout/success", kept["episode_success"].mean(), done)
-            cache.add(kept["images"], kept["state"], kept["action"])
+            add(kept)
             tb.add_scalar("rollout/kept_frames", len(cache) - anchor_frames, done)
             policy.train()
+            sampling = torch.from_numpy(np.concatenate(weights))  # (inverse-success only)
             for _ in tqdm(range(cfg.steps), desc=f"round {done + 1}/{cfg.rounds}", unit="step",
                           disable=not progress):
-                idx = torch.randint(0, len(cache), (cfg.batch_size,), generator=gen)
+                idx = (torch.randint(0, len(cache), (cfg.batch_size,), generator=gen)
+                       if cfg.cell_weighting == "uniform" else
+                       torch.multinomial(sampling, cfg.batch_size, replacement=True,
+                                         generator=gen))
                 batch = frame_batch(cache, idx, cameras, cfg.shift, gen)
                 with torch.autocast("cpu", dtype=torch.bfloat16,
                                     enabled=cfg.mixed_precision == "bf16"):

@@ -14,6 +14,7 @@ from de_distill.distill.self_imitation import (
     SelfImitationConfig,
     explore,
     self_imitate,
+    success_weights,
     successful_episodes,
 )
 
@@ -48,6 +49,14 @@ def test_only_successful_episodes_are_kept():
     assert successful_episodes(episodes, [False] * 3) == []
     with pytest.raises(ValueError):
         successful_episodes(episodes, [True])
+
+
+def test_inverse_success_weights_hand_computed():
+    # cell a succeeded 1 of 2 times, b 1 of 4: 1/p = 2 and 4, scaled to mean 1
+    weights = success_weights(np.array(["a", "a", "b"]), np.array(["a", "a", "b", "b", "b", "b"]),
+                              np.array([True, False, True, False, False, False]))
+    np.testing.assert_allclose(weights, [0.75, 0.75, 1.5])
+    assert success_weights(np.array([], dtype=str), np.array(["a"]), np.array([False])).size == 0
 
 
 def test_exploration_noise_and_grip_draws():
@@ -116,6 +125,33 @@ def test_the_kept_successes_are_imitated(anchor, tmp_path):
     self_imitate(_cfg(anchor, run, steps=80, lr=1e-3), progress=False)
     before, after = error(load_policy(anchor[1])), error(load_policy(run / "last"))
     assert after < 0.25 * before
+
+
+def test_inverse_success_weighting_favours_the_cell_that_fails(anchor, tmp_path):
+    """The same frames kept from two cells with opposite commands: uniform sampling learns
+    their average, inverse-success the command of the cell that succeeded 1 time in 10."""
+    rng = np.random.default_rng(0)
+    images = np.tile(rng.integers(0, 255, (128, 3, 64, 64, 3), dtype=np.uint8), (2, 1, 1, 1, 1))
+    state = np.tile(rng.normal(size=(128, 8)).astype(np.float32), (2, 1))
+    action = np.zeros((256, 5), np.float32)
+    action[:128, 0], action[128:, 0], action[:, 4] = 0.8, -0.8, 1.0
+    first = {}
+    for weighting in ("uniform", "inverse-success"):
+        run = tmp_path / weighting
+        (run / "rounds").mkdir(parents=True)
+        np.savez(run / "rounds" / "round_0.npz", images=images, state=state, action=action,
+                 cell=np.array(["cubes/a"] * 128 + ["cubes/b"] * 128),
+                 episode_cell=np.array(["cubes/a"] + ["cubes/b"] * 10),
+                 episode_success=np.array([True] + [True] + [False] * 9), env_steps=300)
+        self_imitate(_cfg(anchor, run, steps=120, lr=1e-3, cell_weighting=weighting),
+                     progress=False)
+        policy = load_policy(run / "last")
+        with torch.no_grad():
+            s = (torch.from_numpy(state[:128]) - policy.state_mean) / policy.state_std
+            velocity, _ = policy.net(torch.from_numpy(images[:128]).permute(0, 1, 4, 2, 3), s)
+        first[weighting] = velocity[:, 0].mean().item()
+    # weights 1 and 10: the weighted mean command is (0.8 - 8) / 11 = -0.65
+    assert abs(first["uniform"]) < 0.25 and first["inverse-success"] < -0.4
 
 
 def test_cli_errors_are_one_line(anchor, tmp_path, capsys):
