@@ -308,6 +308,8 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
                 loss.backward()
                 optimizer.step()
             tb.add_scalar("loss/total", loss.item(), done + 1)
+            for name, value in parts.items():
+                tb.add_scalar(f"loss/{name}", value, done + 1)
             done += 1
             evaluate_and_checkpoint()
     finally:
