@@ -154,6 +154,20 @@ def test_inverse_success_weighting_favours_the_cell_that_fails(anchor, tmp_path)
     assert abs(first["uniform"]) < 0.25 and first["inverse-success"] < -0.4
 
 
+def test_the_anchor_defaults_to_the_policys_training_dataset(anchor, tmp_path):
+    views, policy = anchor
+    with pytest.raises(ValueError, match="pass the BC dataset"):
+        self_imitate(_cfg(anchor, tmp_path / "no_config", dataset=""), progress=False)
+    bc_run = tmp_path / "bc_run"
+    (bc_run / "best").mkdir(parents=True)
+    for f in policy.iterdir():
+        (bc_run / "best" / f.name).write_bytes(f.read_bytes())
+    (bc_run / "train_config.json").write_text(json.dumps({"dataset": str(views)}))
+    run = self_imitate(_cfg(anchor, tmp_path / "run", policy=str(bc_run / "best"), dataset="",
+                            episodes=1, steps=2), progress=False)
+    assert [h["round"] for h in _history(run)] == [0, 1]
+
+
 def test_cli_errors_are_one_line(anchor, tmp_path, capsys):
     views, policy = anchor
     code = main(["finetune", "--policy", str(policy), "--out", str(tmp_path / "x"),
