@@ -233,6 +233,21 @@ def load_optimizer(path: Path, optimizer) -> dict:
     return meta
 
 
+def load_run_executor(policy: str, run: Path, resume: bool) -> ExecutorPolicy:
+    """The executor a fine-tuning run starts from: ``policy``, or ``run/last`` to resume;
+    refuses a run that exists without ``resume``, a resume with nothing to resume, and a
+    monolithic policy."""
+    if (run / "last").exists() and not resume:
+        raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
+    if resume and not (run / "last").exists():
+        raise FileNotFoundError(f"nothing to resume in {run}: no {run / 'last'}")
+    executor = load_policy(run / "last" if resume else policy)
+    if not isinstance(executor, ExecutorPolicy) or executor.config.representation == "rgb":
+        raise ValueError(f"{policy} is a monolithic policy; fine-tuning needs a D/E "
+                         "executor (de-distill train --arch executor)")
+    return executor
+
+
 def _initial_policy(path: Path, expected: ExecutorConfig) -> ExecutorPolicy:
     """The checkpoint at ``path`` to start from; refused unless it sees what the data holds."""
     try:

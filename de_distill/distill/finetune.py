@@ -24,9 +24,12 @@ from torchrl.objectives.value.functional import generalized_advantage_estimate
 from tqdm import tqdm
 
 from de_distill.distill.actor_critic import ActorCritic
-from de_distill.distill.bc import evaluate_pairs, load_optimizer, save_checkpoint
-from de_distill.distill.modeling_executor import ExecutorPolicy
-from de_distill.distill.policy_teacher import load_policy
+from de_distill.distill.bc import (
+    evaluate_pairs,
+    load_optimizer,
+    load_run_executor,
+    save_checkpoint,
+)
 from de_distill.distill.rl_env import PRIVILEGED_NAMES, make_vector_env
 from de_distill.sim.task import ALL_PAIRS
 
@@ -142,15 +145,8 @@ def finetune(cfg: FinetuneConfig, progress: bool = True) -> Path:
     from torch.utils.tensorboard import SummaryWriter
 
     run = Path(cfg.out)
-    if (run / "last").exists() and not cfg.resume:
-        raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
-    if cfg.resume and not (run / "last").exists():
-        raise FileNotFoundError(f"nothing to resume in {run}: no {run / 'last'}")
+    policy = load_run_executor(cfg.policy, run, cfg.resume)
     source = run / "last" if cfg.resume else Path(cfg.policy)
-    policy = load_policy(source)
-    if not isinstance(policy, ExecutorPolicy) or policy.config.representation == "rgb":
-        raise ValueError(f"{cfg.policy} is a monolithic policy; fine-tuning needs a D/E "
-                         "executor (de-distill train --arch executor)")
     torch.set_num_threads(1)  # small batches; the cores belong to the environments
     torch.manual_seed(cfg.seed)
     ac = ActorCritic(policy, len(PRIVILEGED_NAMES), cfg.init_std)

@@ -31,10 +31,10 @@ from de_distill.distill.bc import (
     evaluate_pairs,
     frame_batch,
     load_optimizer,
+    load_run_executor,
     save_checkpoint,
 )
 from de_distill.distill.modeling_executor import ExecutorPolicy
-from de_distill.distill.policy_teacher import load_policy
 from de_distill.distill.rl_env import make_vector_env
 from de_distill.sim.seeds import self_imitation_seed
 from de_distill.sim.task import ALL_PAIRS
@@ -170,10 +170,8 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
         envs.close()
         bar.close()
         torch.set_num_threads(threads)
-    for episode, cell in zip(finished, cells, strict=True):
-        for k, frame in enumerate(episode):
-            episode[k] = (*frame, cell)
-    kept = [frame for episode in successful_episodes(finished, success) for frame in episode]
+    won = successful_episodes(list(zip(finished, cells, strict=True)), success)
+    kept = [frame for episode, _ in won for frame in episode]
     cams, size = len(policy.config.cameras), policy.config.image_size
     arrays = {
         "images": np.stack([f[0] for f in kept]) if kept
@@ -181,7 +179,8 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
         "state": np.stack([f[1] for f in kept]) if kept
         else np.zeros((0, policy.config.state_dim), np.float32),
         "action": np.stack([f[2] for f in kept]) if kept else np.zeros((0, 5), np.float32),
-        "cell": np.array([f[3] for f in kept], dtype=np.str_),
+        "cell": np.repeat(np.array([c for _, c in won], dtype=np.str_),
+                          [len(episode) for episode, _ in won]),
     }
     return arrays | {"episode_cell": np.array(cells, dtype=np.str_),
                      "episode_success": np.array(success, dtype=bool),
@@ -220,14 +219,7 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
         raise ValueError(f"unknown mixed_precision {cfg.mixed_precision!r}; choose from "
                          f"{', '.join(MIXED_PRECISION)}")
     run = Path(cfg.out)
-    if (run / "last").exists() and not cfg.resume:
-        raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
-    if cfg.resume and not (run / "last").exists():
-        raise FileNotFoundError(f"nothing to resume in {run}: no {run / 'last'}")
-    policy = load_policy(run / "last" if cfg.resume else cfg.policy)
-    if not isinstance(policy, ExecutorPolicy) or policy.config.representation == "rgb":
-        raise ValueError(f"{cfg.policy} is a monolithic policy; fine-tuning needs a D/E "
-                         "executor (de-distill train --arch executor)")
+    policy = load_run_executor(cfg.policy, run, cfg.resume)
     dataset = open_dataset(_anchor_dataset(cfg))
     cameras = policy.config.cameras
     missing = [c for c in cameras if camera_key(c) not in dataset.meta.features]
@@ -264,13 +256,12 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
 
     cache = FrameCache(dataset, cameras)
     anchor_frames = len(cache)
-    weights = [np.ones(anchor_frames)]  # sampling weight of every frame in the cache
+    weights = [np.ones(anchor_frames)]  # inverse-success: sampling weight of each cached frame
 
     def add(kept: dict[str, np.ndarray]) -> None:
         cache.add(kept["images"], kept["state"], kept["action"])
         weights.append(success_weights(kept["cell"], kept["episode_cell"],
-                                       kept["episode_success"])
-                       if cfg.cell_weighting == "inverse-success" else np.ones(len(kept["cell"])))
+                                       kept["episode_success"]))
 
     for k in range(done):
         with np.load(round_file(k)) as kept:
@@ -293,11 +284,12 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
             add(kept)
             tb.add_scalar("rollout/kept_frames", len(cache) - anchor_frames, done)
             policy.train()
-            sampling = torch.from_numpy(np.concatenate(weights))  # (inverse-success only)
+            sampling = (torch.from_numpy(np.concatenate(weights))
+                        if cfg.cell_weighting == "inverse-success" else None)
             for _ in tqdm(range(cfg.steps), desc=f"round {done + 1}/{cfg.rounds}", unit="step",
                           disable=not progress):
                 idx = (torch.randint(0, len(cache), (cfg.batch_size,), generator=gen)
-                       if cfg.cell_weighting == "uniform" else
+                       if sampling is None else
                        torch.multinomial(sampling, cfg.batch_size, replacement=True,
                                          generator=gen))
                 batch = frame_batch(cache, idx, cameras, cfg.shift, gen)
