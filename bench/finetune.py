@@ -3,7 +3,7 @@
     python bench/finetune.py [--policy outputs/hindsight_transfer/executor_dagger/last]
         [--algo self-imitation|ppo] [--sets cubes,set1,...,set5] [--eval-episodes 5]
         [--rounds 4] [--episodes 300] [--round-steps 1500] [--noise 0.1]
-        [--cell-weighting uniform]                                          (self-imitation)
+        [--cell-weighting uniform] [--cell-sampling uniform]                (self-imitation)
         [--steps 100000] [--evals 2] [--bc-coef 1.0]                         (ppo)
 
 Fine-tunes ``--policy`` over all six colour pairs on ``--sets`` (``de-distill finetune``):
@@ -63,6 +63,8 @@ def main() -> None:
                         help="self-imitation velocity noise while rolling out")
     parser.add_argument("--cell-weighting", default="uniform",
                         help="self-imitation: uniform or inverse-success")
+    parser.add_argument("--cell-sampling", default="uniform",
+                        help="self-imitation rollouts' cells: uniform or failure")
     parser.add_argument("--steps", type=int, default=100_000, help="PPO environment steps")
     parser.add_argument("--sets", default=",".join(SETS))
     parser.add_argument("--evals", type=int, default=2,
@@ -87,10 +89,11 @@ def main() -> None:
         run = self_imitate(SelfImitationConfig(
             policy=args.policy, out=str(work / "run"), sets=sets, rounds=args.rounds,
             episodes=args.episodes, steps=args.round_steps, noise=args.noise,
-            cell_weighting=args.cell_weighting, resume=resume))
+            cell_weighting=args.cell_weighting, cell_sampling=args.cell_sampling,
+            resume=resume))
         budget = {"rounds": args.rounds, "episodes": args.episodes,
                   "round_steps": args.round_steps, "noise": args.noise,
-                  "cell_weighting": args.cell_weighting,
+                  "cell_weighting": args.cell_weighting, "cell_sampling": args.cell_sampling,
                   "env_steps": _rollout_steps(run)}
     train_s = time.time() - start
     before, after = f"checkpoint:{args.policy}", f"checkpoint:{run / 'best'}"

@@ -213,6 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
     si.add_argument("--cell-weighting", choices=("uniform", "inverse-success"),
                     default="uniform",
                     help="inverse-success: a success weighs 1/(its cell's success rate)")
+    si.add_argument("--cell-sampling", choices=("uniform", "failure"), default="uniform",
+                    help="failure: later rounds visit each cell in proportion to its "
+                         "failure rate so far")
     si.add_argument("--dataset", type=Path, default=None,
                     help="the BC dataset kept as anchor (default: the policy's run's)")
     ppo = ft.add_argument_group("ppo")
@@ -329,6 +332,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     dataset=str(args.dataset or ""), pairs=args.pairs, sets=args.sets,
                     rounds=args.rounds, episodes=args.episodes, steps=args.round_steps,
                     noise=args.noise, cell_weighting=args.cell_weighting,
+                    cell_sampling=args.cell_sampling,
                     num_envs=args.num_envs,
                     eval_episodes=args.eval_episodes, seed=args.seed, resume=args.resume,
                     **lr))

@@ -97,6 +97,7 @@ FLAGS = [
     ("finetune", "--rounds", NOT_POSITIVE), ("finetune", "--episodes", NOT_POSITIVE),
     ("finetune", "--round-steps", NOT_POSITIVE), ("finetune", "--noise", NOT_FLOAT),
     ("finetune", "--cell-weighting", _choice(("uniform", "inverse-success"))),
+    ("finetune", "--cell-sampling", _choice(("uniform", "failure"))),
     ("demo", "--episodes", NOT_POSITIVE), ("demo", "--steps", NOT_POSITIVE),
     ("demo", "--eval-episodes", NOT_POSITIVE),
 ]

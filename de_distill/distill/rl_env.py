@@ -11,7 +11,7 @@ Three small wrappers, composed in :func:`make_finetune_env`:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from functools import partial
 from typing import Any
 
@@ -37,24 +37,41 @@ PRIVILEGED_NAMES: tuple[str, ...] = (
 class RandomTask(gym.Wrapper):
     """Draw each episode's task from ``pairs`` and its object set from ``sets``.
 
-    The draws come from a generator seeded by the first ``reset(seed=...)``, so a seeded
-    vectorised run is reproducible; explicit reset options take precedence.
+    Uniformly and independently, or, given ``cell_weights`` (``{"SET/PAIR": weight}``, the
+    missing cells weighing 0), one (set, pair) cell in proportion to its weight. The draws
+    come from a generator seeded by the first ``reset(seed=...)``, so a seeded vectorised run
+    is reproducible; explicit reset options take precedence.
     """
 
-    def __init__(self, env: gym.Env, pairs: Sequence[str], sets: Sequence[str]) -> None:
+    def __init__(self, env: gym.Env, pairs: Sequence[str], sets: Sequence[str],
+                 cell_weights: Mapping[str, float] | None = None) -> None:
         super().__init__(env)
         if not pairs or not sets:
             raise ValueError("RandomTask needs at least one pair and one object set")
         self.pairs = tuple(StackTask.parse(p) for p in pairs)
         self.sets = tuple(sets)
+        self._cells: list[tuple[str, StackTask]] | None = None
+        if cell_weights is not None:
+            self._cells = [(s, p) for s in self.sets for p in self.pairs]
+            unknown = set(cell_weights) - {f"{s}/{p.name}" for s, p in self._cells}
+            weights = np.array([cell_weights.get(f"{s}/{p.name}", 0.0) for s, p in self._cells])
+            if unknown or (weights < 0).any() or weights.sum() <= 0:
+                raise ValueError(f"cell weights {dict(cell_weights)} must be >= 0 over "
+                                 "SET/PAIR cells of the given sets and pairs, not all 0")
+            self._cell_p = weights / weights.sum()
         self._rng = np.random.default_rng()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         options = dict(options or {})
-        options.setdefault("task", self.pairs[self._rng.integers(len(self.pairs))])
-        options.setdefault("object_set", self.sets[self._rng.integers(len(self.sets))])
+        if self._cells is None:
+            task = self.pairs[self._rng.integers(len(self.pairs))]
+            object_set = self.sets[self._rng.integers(len(self.sets))]
+        else:
+            object_set, task = self._cells[self._rng.choice(len(self._cells), p=self._cell_p)]
+        options.setdefault("task", task)
+        options.setdefault("object_set", object_set)
         return self.env.reset(seed=seed, options=options)
 
 
@@ -123,11 +140,14 @@ class DispatcherObservation(gym.Wrapper):
 
 def make_finetune_env(pairs: Sequence[str], sets: Sequence[str], representation: str,
                       backend: str, cameras: Sequence[str], image_size: int = 64,
-                      max_steps: int = 400) -> gym.Env:
-    """One fine-tuning environment: random task, dispatcher views, privileged critic state."""
+                      max_steps: int = 400,
+                      cell_weights: Mapping[str, float] | None = None) -> gym.Env:
+    """One fine-tuning environment: random task (see :class:`RandomTask`), dispatcher views,
+    privileged critic state."""
     env = RGBStackingEnv(object_set=sets[0], image_size=image_size, max_steps=max_steps,
                          cameras=tuple(cameras))
-    return DispatcherObservation(PrivilegedObservation(RandomTask(env, pairs, sets)),
+    return DispatcherObservation(PrivilegedObservation(RandomTask(env, pairs, sets,
+                                                                  cell_weights)),
                                  representation, backend, cameras)
 
 

@@ -2,7 +2,8 @@
 
 Read top to bottom: every hyper-parameter lives in :class:`SelfImitationConfig`. Each round
 rolls the executor out in ``num_envs`` processes over random colour pairs and object sets
-(the fine-tuning environments of :mod:`rl_env`), its velocities perturbed by Gaussian noise
+(the fine-tuning environments of :mod:`rl_env`; uniformly, or with ``cell_sampling=failure``
+where it has failed most), its velocities perturbed by Gaussian noise
 and its grip drawn from its own probability; keeps the episodes that succeeded; and
 behaviour-clones the *whole* network (encoder included) on the BC dataset plus every success
 kept so far. With the episode's success as its return, reward-weighted regression's M-step
@@ -71,6 +72,10 @@ class SelfImitationConfig:
     1/p, p its (set, pair) cell's success rate in its round, scaled so that the successes
     together weigh as much as under ``uniform`` - RWR's step for the mean *log* success over
     cells, which puts the cells that fail most first."""
+    cell_sampling: str = "uniform"
+    """Which (set, pair) cells the rollouts visit: ``uniform``, or ``failure`` - after the
+    first round, each cell in proportion to its failure rate so far (see
+    :func:`failure_probabilities`), so that the rollouts go where successes are missing."""
     lr: float = 1e-4
     """AdamW learning rate (constant)."""
     weight_decay: float = 1e-4
@@ -99,6 +104,8 @@ class SelfImitationConfig:
 
 CELL_WEIGHTINGS = ("uniform", "inverse-success")
 """Values of ``SelfImitationConfig.cell_weighting``."""
+CELL_SAMPLINGS = ("uniform", "failure")
+"""Values of ``SelfImitationConfig.cell_sampling``."""
 
 
 def successful_episodes(frames: list[list[tuple]], success: list[bool]) -> list[list[tuple]]:
@@ -117,6 +124,16 @@ def success_weights(frame_cell: np.ndarray, episode_cell: np.ndarray,
     return weights / weights.mean()
 
 
+def failure_probabilities(cells: list[str], episode_cell: np.ndarray,
+                          episode_success: np.ndarray) -> dict[str, float]:
+    """``failure`` rollout probabilities: each cell's in proportion to 1 - p, p = (s + 1) /
+    (n + 2) its success rate over the rollouts so far (Laplace-smoothed: an unvisited cell
+    counts as 1/2, and no cell's probability is 0)."""
+    failure = np.array([1 - (episode_success[episode_cell == c].sum() + 1) /
+                        ((episode_cell == c).sum() + 2) for c in cells])
+    return dict(zip(cells, (failure / failure.sum()).tolist(), strict=True))
+
+
 @torch.no_grad()
 def explore(policy: ExecutorPolicy, views: torch.Tensor, state: torch.Tensor, noise: float,
             generator: torch.Generator) -> torch.Tensor:
@@ -133,15 +150,17 @@ def explore(policy: ExecutorPolicy, views: torch.Tensor, state: torch.Tensor, no
 
 
 def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
-                  generator: torch.Generator,
-                  progress: bool) -> dict[str, np.ndarray]:
-    """Roll out ``cfg.episodes`` episodes; returns the successes' frames (``images`` uint8
-    (n, cameras, H, W, 3), ``state``, ``action``, ``cell`` ``SET/PAIR``), every episode's
-    ``episode_cell`` and ``episode_success``, and the round's ``env_steps``."""
+                  generator: torch.Generator, progress: bool,
+                  cell_weights: dict[str, float] | None = None) -> dict[str, np.ndarray]:
+    """Roll out ``cfg.episodes`` episodes (cells drawn uniformly, or by ``cell_weights``);
+    returns the successes' frames (``images`` uint8 (n, cameras, H, W, 3), ``state``,
+    ``action``, ``cell`` ``SET/PAIR``), every episode's ``episode_cell`` and
+    ``episode_success``, and the round's ``env_steps``."""
     envs = make_vector_env(cfg.num_envs, pairs=cfg.pairs, sets=cfg.sets,
                            representation=policy.config.representation,
                            backend=policy.config.backend, cameras=policy.config.cameras,
-                           image_size=policy.config.image_size, max_steps=cfg.max_steps)
+                           image_size=policy.config.image_size, max_steps=cfg.max_steps,
+                           cell_weights=cell_weights)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # batch-of-two inference: the cores belong to the environments
     running: list[list[tuple]] = [[] for _ in range(cfg.num_envs)]
@@ -215,6 +234,9 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
     if cfg.cell_weighting not in CELL_WEIGHTINGS:
         raise ValueError(f"unknown --cell-weighting {cfg.cell_weighting!r}; choose from "
                          f"{', '.join(CELL_WEIGHTINGS)}")
+    if cfg.cell_sampling not in CELL_SAMPLINGS:
+        raise ValueError(f"unknown --cell-sampling {cfg.cell_sampling!r}; choose from "
+                         f"{', '.join(CELL_SAMPLINGS)}")
     if cfg.mixed_precision not in MIXED_PRECISION:
         raise ValueError(f"unknown mixed_precision {cfg.mixed_precision!r}; choose from "
                          f"{', '.join(MIXED_PRECISION)}")
@@ -257,11 +279,15 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
     cache = FrameCache(dataset, cameras)
     anchor_frames = len(cache)
     weights = [np.ones(anchor_frames)]  # inverse-success: sampling weight of each cached frame
+    episode_cell, episode_success = [], []  # every rollout so far, for cell_sampling=failure
+    cells = [f"{s}/{p}" for s in cfg.sets for p in cfg.pairs]
 
     def add(kept: dict[str, np.ndarray]) -> None:
         cache.add(kept["images"], kept["state"], kept["action"])
         weights.append(success_weights(kept["cell"], kept["episode_cell"],
                                        kept["episode_success"]))
+        episode_cell.append(kept["episode_cell"])
+        episode_success.append(kept["episode_success"])
 
     for k in range(done):
         with np.load(round_file(k)) as kept:
@@ -271,15 +297,20 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
         if done == 0 and not cfg.resume:  # the BC policy's own score: best/ never falls below
             evaluate_and_checkpoint()
         while done < cfg.rounds:
+            visit = (failure_probabilities(cells, np.concatenate(episode_cell),
+                                           np.concatenate(episode_success))
+                     if cfg.cell_sampling == "failure" and episode_cell else None)
             if round_file(done).is_file():  # collected before an interruption
                 with np.load(round_file(done)) as saved_round:
                     kept = dict(saved_round)
             else:
                 policy.eval()
-                kept = rollout_round(policy, cfg, self_imitation_seed(done), gen, progress)
+                kept = rollout_round(policy, cfg, self_imitation_seed(done), gen, progress,
+                                     visit)
                 round_file(done).parent.mkdir(parents=True, exist_ok=True)
                 write_npz(round_file(done), kept, compress=False)
-            rollout = rollout_summary(kept)
+            rollout = rollout_summary(kept) | ({"rollout_cell_probabilities": visit}
+                                               if visit else {})
             tb.add_scalar("rollout/success", kept["episode_success"].mean(), done)
             add(kept)
             tb.add_scalar("rollout/kept_frames", len(cache) - anchor_frames, done)

@@ -16,7 +16,8 @@ from de_distill.distill.finetune import (
     finetune,
 )
 from de_distill.distill.policy_teacher import load_policy
-from de_distill.distill.rl_env import PRIVILEGED_NAMES, make_finetune_env
+from de_distill.distill.rl_env import PRIVILEGED_NAMES, RandomTask, make_finetune_env
+from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import COLOURS
 
 
@@ -166,3 +167,20 @@ def test_wrappers_draw_tasks_and_give_views_and_privileged_state():
     env.reset(seed=5)
     assert (env.unwrapped.task.name, env.unwrapped.config.object_set) == first
     env.close()
+
+
+def test_cell_weights_draw_cells_in_proportion():
+    env = RandomTask(RGBStackingEnv(image_size=16, cameras=("front_left",)),
+                     pairs=("green-on-red", "blue-on-green"), sets=("cubes", "set2"),
+                     cell_weights={"cubes/blue-on-green": 3.0, "set2/green-on-red": 1.0})
+    _, info = env.reset(seed=3)
+    drawn = [(info["object_set"], info["pair"])]
+    for _ in range(39):
+        _, info = env.reset()
+        drawn.append((info["object_set"], info["pair"]))
+    assert set(drawn) == {("cubes", "blue-on-green"), ("set2", "green-on-red")}
+    assert 22 <= drawn.count(("cubes", "blue-on-green")) <= 38  # 30 expected, sd 2.7
+    env.close()
+    with pytest.raises(ValueError, match="cell weights"):
+        RandomTask(RGBStackingEnv(), pairs=("green-on-red",), sets=("cubes",),
+                   cell_weights={"set1/green-on-red": 1.0})

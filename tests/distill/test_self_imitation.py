@@ -13,6 +13,7 @@ from de_distill.distill.policy_teacher import load_policy
 from de_distill.distill.self_imitation import (
     SelfImitationConfig,
     explore,
+    failure_probabilities,
     self_imitate,
     success_weights,
     successful_episodes,
@@ -57,6 +58,15 @@ def test_inverse_success_weights_hand_computed():
                               np.array([True, False, True, False, False, False]))
     np.testing.assert_allclose(weights, [0.75, 0.75, 1.5])
     assert success_weights(np.array([], dtype=str), np.array(["a"]), np.array([False])).size == 0
+
+
+def test_failure_probabilities_hand_computed():
+    # a: 3 of 4 -> p = 4/6, b: 0 of 2 -> p = 1/4, c unvisited -> p = 1/2; weights 1 - p
+    probabilities = failure_probabilities(
+        ["a", "b", "c"], np.array(["a", "a", "b", "a", "b", "a"]),
+        np.array([True, True, False, True, False, False]))
+    assert list(probabilities) == ["a", "b", "c"]
+    np.testing.assert_allclose(list(probabilities.values()), np.array([4, 9, 6]) / 19)
 
 
 def test_exploration_noise_and_grip_draws():
@@ -177,3 +187,25 @@ def test_cli_errors_are_one_line(anchor, tmp_path, capsys):
     assert len(err) == 1 and "--noise" in err[0]
     code = main(["finetune", "--policy", str(tmp_path), "--out", str(tmp_path / "y")])
     assert code != 0 and "de-distill checkpoint" in capsys.readouterr().err
+
+
+def test_failure_sampling_rolls_out_where_the_policy_failed(anchor, tmp_path):
+    """After a round in which green-on-red always succeeded and blue-on-green never did, the
+    next round visits the cells by 1 - p (1/32 and 31/32): (nearly) only blue-on-green."""
+    run = tmp_path / "run"
+    (run / "rounds").mkdir(parents=True)
+    np.savez(run / "rounds" / "round_0.npz", images=np.zeros((0, 3, 64, 64, 3), np.uint8),
+             state=np.zeros((0, 8), np.float32), action=np.zeros((0, 5), np.float32),
+             cell=np.array([], dtype=str),
+             episode_cell=np.array(["cubes/green-on-red"] * 30 + ["cubes/blue-on-green"] * 30),
+             episode_success=np.array([True] * 30 + [False] * 30), env_steps=0)
+    cfg = _cfg(anchor, run, pairs=("green-on-red", "blue-on-green"), rounds=2, episodes=6,
+               steps=2, cell_sampling="failure")
+    self_imitate(cfg, progress=False)
+    history = _history(run)
+    assert "rollout_cell_probabilities" not in history[1]  # round 0: no rollouts to go by
+    np.testing.assert_allclose(
+        list(history[2]["rollout_cell_probabilities"].values()), [1 / 32, 31 / 32])
+    with np.load(run / "rounds" / "round_1.npz") as kept:
+        visited = list(kept["episode_cell"])
+    assert visited.count("cubes/blue-on-green") >= 5  # uniform draws: 3 of 6 expected
