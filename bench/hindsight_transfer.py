@@ -76,7 +76,7 @@ def main() -> None:
         train(TrainConfig(dataset=str(views), out=str(run), arch="executor", steps=1000,
                           lr=3e-4, eval_every=1000, eval_episodes=5, eval_sets=sets,
                           dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
-                          dagger_steps=1000, mixed_precision="bf16",
+                          dagger_steps=1000, mixed_precision="auto",
                           init_from=str(work / "executor" / "best"),
                           resume=(run / "last").exists()))
         de = f"checkpoint:{run / 'last'}"

@@ -179,8 +179,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--dagger-episodes", type=_positive, default=10)
     tr.add_argument("--dagger-steps", type=_positive, default=1000)
     tr.add_argument("--seed", type=int, default=0)
-    tr.add_argument("--mixed-precision", choices=("no", "bf16"), default="no",
-                    help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX)")
+    tr.add_argument("--mixed-precision", choices=("no", "bf16", "auto"), default="no",
+                    help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX, slower "
+                         "without); auto: bf16 where the CPU has AMX-BF16")
     tr.add_argument("--init-from", default="",
                     help="start from this checkpoint's weights (RUN/best, or 'pretrained')")
     tr.add_argument("--resume", action="store_true", help="continue from RUN/last")

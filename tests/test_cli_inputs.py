@@ -82,7 +82,7 @@ FLAGS = [
     ("render", "--backend", _choice(("sim", "color", "owlvit"))),
     ("render", "--task", NOT_TASK),
     ("train", "--arch", _choice(("executor", "monolithic"))),
-    ("train", "--mixed-precision", _choice(("no", "bf16"))),
+    ("train", "--mixed-precision", _choice(("no", "bf16", "auto"))),
     ("train", "--steps", NOT_POSITIVE), ("train", "--batch-size", NOT_POSITIVE),
     ("train", "--lr", NOT_FLOAT), ("train", "--eval-every", NOT_INT),
     ("train", "--eval-episodes", NOT_POSITIVE), ("train", "--eval-sets", NOT_SETS),

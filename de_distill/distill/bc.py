@@ -38,8 +38,24 @@ from de_distill.teachers.rollout import run_episode
 
 ARCHS = {"executor": (ExecutorConfig, ExecutorPolicy), "monolithic": (MonolithicConfig,
                                                                      MonolithicPolicy)}
-MIXED_PRECISION = ("no", "bf16")
+MIXED_PRECISION = ("no", "bf16", "auto")
 """Values of ``TrainConfig.mixed_precision``."""
+
+
+def cpu_has_amx_bf16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
+    """Whether the CPU reports AMX-BF16 (the flags of Linux's ``/proc/cpuinfo``; False where
+    there is none)."""
+    try:
+        return "amx_bf16" in cpuinfo.read_text().split()
+    except OSError:
+        return False
+
+
+def autocast_bf16(mixed_precision: str) -> bool:
+    """Whether ``mixed_precision`` trains under bfloat16 autocast: ``bf16`` does, ``no`` does
+    not, ``auto`` does where the CPU has AMX-BF16 - bench/train_speed.py measured 1.5x
+    float32's samples/s on such a CPU and 0.74x on one with AVX-512 alone."""
+    return mixed_precision == "bf16" or (mixed_precision == "auto" and cpu_has_amx_bf16())
 
 
 @dataclass
@@ -82,8 +98,9 @@ class TrainConfig:
     """Torch intra-op threads."""
     mixed_precision: str = "no"
     """``bf16``: run the forward pass under bfloat16 autocast (weights and optimiser stay
-    float32) - ~1.5x the samples/s on CPUs with AMX/AVX512-BF16
-    (bench/train_speed.py), slower on CPUs without; ``no``: float32."""
+    float32) - ~1.5x the samples/s on CPUs with AMX-BF16, 0.74x on CPUs without
+    (bench/train_speed.py); ``no``: float32; ``auto``: ``bf16`` where the CPU has AMX-BF16,
+    else ``no`` (see :func:`autocast_bf16`; ``train_config.json`` records which)."""
     resume: bool = False
     """Continue from ``last/``."""
     init_from: str = ""
@@ -277,6 +294,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     if cfg.mixed_precision not in MIXED_PRECISION:
         raise ValueError(f"unknown --mixed-precision {cfg.mixed_precision!r}; choose from "
                          f"{', '.join(MIXED_PRECISION)}")
+    bf16 = autocast_bf16(cfg.mixed_precision)
     torch.set_num_threads(cfg.threads)
     run = Path(cfg.out)
     if (run / "last").exists() and not cfg.resume:
@@ -331,7 +349,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     rank, is_main = accelerator.process_index, accelerator.is_main_process
     if is_main:
         run.mkdir(parents=True, exist_ok=True)
-        (run / "train_config.json").write_text(json.dumps(asdict(cfg), indent=1))
+        (run / "train_config.json").write_text(json.dumps(
+            asdict(cfg) | {"bf16_autocast": bf16}, indent=1))
     cache = FrameCache(dataset, cameras)
     tb = SummaryWriter(run / "tb") if is_main else None
     gen = torch.Generator().manual_seed(cfg.seed + step + 7919 * rank)
@@ -389,8 +408,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                  for k, v in frame_batch(cache, idx, cameras, cfg.shift, gen).items()}
         # autocast here, not Accelerator(mixed_precision=...): Accelerate's state is
         # process-wide and refuses a second run in the same process with another precision
-        with torch.autocast(accelerator.device.type, dtype=torch.bfloat16,
-                            enabled=cfg.mixed_precision == "bf16"):
+        with torch.autocast(accelerator.device.type, dtype=torch.bfloat16, enabled=bf16):
             loss, parts = model(batch)
         optimizer.zero_grad(set_to_none=True)
         accelerator.backward(loss)

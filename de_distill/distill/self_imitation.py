@@ -29,6 +29,7 @@ from de_distill.datasets.staging import write_npz
 from de_distill.distill.bc import (
     MIXED_PRECISION,
     FrameCache,
+    autocast_bf16,
     evaluate_pairs,
     frame_batch,
     load_optimizer,
@@ -90,7 +91,7 @@ class SelfImitationConfig:
     """Episodes per pair and evaluation set after each round (``FINETUNE_SELECTION_SEED``+)."""
     eval_sets: tuple[str, ...] = ()
     """Sets to evaluate on (default: ``sets``)."""
-    mixed_precision: str = "bf16"
+    mixed_precision: str = "auto"
     """``bf16`` autocast for the training steps (see ``TrainConfig``), or ``no``."""
     threads: int = 2
     """Torch intra-op threads while training (rollouts use one)."""
@@ -256,7 +257,9 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
         saved = load_optimizer(run / "last", optimizer)
         done, best, history = saved["round"], saved["best"], saved["history"]
     run.mkdir(parents=True, exist_ok=True)
-    (run / "self_imitation_config.json").write_text(json.dumps(asdict(cfg), indent=1))
+    bf16 = autocast_bf16(cfg.mixed_precision)
+    (run / "self_imitation_config.json").write_text(json.dumps(
+        asdict(cfg) | {"bf16_autocast": bf16}, indent=1))
     tb = SummaryWriter(run / "tb")
     sets = cfg.eval_sets or cfg.sets
 
@@ -324,8 +327,7 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
                        torch.multinomial(sampling, cfg.batch_size, replacement=True,
                                          generator=gen))
                 batch = frame_batch(cache, idx, cameras, cfg.shift, gen)
-                with torch.autocast("cpu", dtype=torch.bfloat16,
-                                    enabled=cfg.mixed_precision == "bf16"):
+                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
                     loss, parts = policy(batch)
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()

@@ -11,7 +11,15 @@ from de_distill.cli import main
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
-from de_distill.distill.bc import FrameCache, TrainConfig, frame_batch, random_shift, train
+from de_distill.distill.bc import (
+    FrameCache,
+    TrainConfig,
+    autocast_bf16,
+    cpu_has_amx_bf16,
+    frame_batch,
+    random_shift,
+    train,
+)
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 
 
@@ -82,10 +90,21 @@ def test_bf16_autocast_trains_with_float32_weights_and_bad_modes_are_refused(vie
     assert all(p.dtype == torch.float32 for p in policy.parameters())
     trained, untrained = _losses(policy, rendered)
     assert trained < 0.7 * untrained
+    assert json.loads((run / "train_config.json").read_text())["bf16_autocast"] is True
     with pytest.raises(ValueError, match="--mixed-precision 'fp16'"):
         train(TrainConfig(dataset=str(rendered), out=str(tmp_path / "bad"),
                           mixed_precision="fp16"), progress=False)
     assert not (tmp_path / "bad").exists()
+
+
+def test_auto_mixed_precision_follows_the_cpus_amx_flag(tmp_path):
+    amx, avx512 = tmp_path / "amx", tmp_path / "avx512"
+    amx.write_text("processor\t: 0\nflags\t\t: fpu avx512f avx512_bf16 amx_bf16 amx_tile\n")
+    avx512.write_text("processor\t: 0\nflags\t\t: fpu avx512f avx512bw amx_bf16x\n")
+    assert cpu_has_amx_bf16(amx) and not cpu_has_amx_bf16(avx512)
+    assert not cpu_has_amx_bf16(tmp_path / "missing")
+    assert autocast_bf16("bf16") and not autocast_bf16("no")
+    assert autocast_bf16("auto") == cpu_has_amx_bf16()
 
 
 def test_init_from_starts_at_the_checkpoint_and_refuses_a_mismatch(views, tmp_path):
