@@ -54,7 +54,11 @@ def cpu_has_amx_bf16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
 def autocast_bf16(mixed_precision: str) -> bool:
     """Whether ``mixed_precision`` trains under bfloat16 autocast: ``bf16`` does, ``no`` does
     not, ``auto`` does where the CPU has AMX-BF16 - bench/train_speed.py measured 1.5x
-    float32's samples/s on such a CPU and 0.74x on one with AVX-512 alone."""
+    float32's samples/s on such a CPU and 0.74x on one with AVX-512 alone. Refuses any other
+    value."""
+    if mixed_precision not in MIXED_PRECISION:
+        raise ValueError(f"unknown --mixed-precision {mixed_precision!r}; choose from "
+                         f"{', '.join(MIXED_PRECISION)}")
     return mixed_precision == "bf16" or (mixed_precision == "auto" and cpu_has_amx_bf16())
 
 
@@ -183,6 +187,11 @@ def evaluate_pairs(policy: ExecutorPolicy, pairs: tuple[str, ...], sets: tuple[s
             for pair in pairs}
 
 
+def mean_success(rates: dict[str, dict[str, float]]) -> float:
+    """The mean of :func:`evaluate_pairs`' rates over every pair and set."""
+    return float(np.mean([r for per in rates.values() for r in per.values()]))
+
+
 def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...],
                  task: StackTask, episodes: int,
                  seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
@@ -291,9 +300,6 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
 
     if cfg.arch not in ARCHS:
         raise ValueError(f"unknown --arch {cfg.arch!r}; choose from {', '.join(ARCHS)}")
-    if cfg.mixed_precision not in MIXED_PRECISION:
-        raise ValueError(f"unknown --mixed-precision {cfg.mixed_precision!r}; choose from "
-                         f"{', '.join(MIXED_PRECISION)}")
     bf16 = autocast_bf16(cfg.mixed_precision)
     torch.set_num_threads(cfg.threads)
     run = Path(cfg.out)

@@ -28,6 +28,7 @@ from de_distill.distill.bc import (
     evaluate_pairs,
     load_optimizer,
     load_run_executor,
+    mean_success,
     save_checkpoint,
 )
 from de_distill.distill.rl_env import PRIVILEGED_NAMES, make_vector_env
@@ -175,7 +176,7 @@ def finetune(cfg: FinetuneConfig, progress: bool = True) -> Path:
         nonlocal best
         rates = evaluate_pairs(ac.policy, cfg.pairs, cfg.eval_sets or cfg.sets,
                                cfg.eval_episodes)
-        score = float(np.mean([r for per in rates.values() for r in per.values()]))
+        score = mean_success(rates)
         history.append({"step": step, "success": rates, "mean": score})
         tb.add_scalar("eval/success", score, step)
         if score > best:

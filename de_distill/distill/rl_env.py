@@ -34,6 +34,11 @@ PRIVILEGED_NAMES: tuple[str, ...] = (
 """The critic's privileged inputs (object centres from the simulator, not from images)."""
 
 
+def cell_key(object_set: str, pair: str) -> str:
+    """The name of a (set, pair) cell: ``SET/PAIR``."""
+    return f"{object_set}/{pair}"
+
+
 class RandomTask(gym.Wrapper):
     """Draw each episode's task from ``pairs`` and its object set from ``sets``.
 
@@ -53,8 +58,9 @@ class RandomTask(gym.Wrapper):
         self._cells: list[tuple[str, StackTask]] | None = None
         if cell_weights is not None:
             self._cells = [(s, p) for s in self.sets for p in self.pairs]
-            unknown = set(cell_weights) - {f"{s}/{p.name}" for s, p in self._cells}
-            weights = np.array([cell_weights.get(f"{s}/{p.name}", 0.0) for s, p in self._cells])
+            unknown = set(cell_weights) - {cell_key(s, p.name) for s, p in self._cells}
+            weights = np.array([cell_weights.get(cell_key(s, p.name), 0.0)
+                                for s, p in self._cells])
             if unknown or (weights < 0).any() or weights.sum() <= 0:
                 raise ValueError(f"cell weights {dict(cell_weights)} must be >= 0 over "
                                  "SET/PAIR cells of the given sets and pairs, not all 0")

@@ -27,17 +27,17 @@ from de_distill.datasets.features import camera_key
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.staging import write_npz
 from de_distill.distill.bc import (
-    MIXED_PRECISION,
     FrameCache,
     autocast_bf16,
     evaluate_pairs,
     frame_batch,
     load_optimizer,
     load_run_executor,
+    mean_success,
     save_checkpoint,
 )
 from de_distill.distill.modeling_executor import ExecutorPolicy
-from de_distill.distill.rl_env import make_vector_env
+from de_distill.distill.rl_env import cell_key, make_vector_env
 from de_distill.sim.seeds import self_imitation_seed
 from de_distill.sim.task import ALL_PAIRS
 
@@ -114,14 +114,22 @@ def successful_episodes(frames: list[list[tuple]], success: list[bool]) -> list[
     return [episode for episode, won in zip(frames, success, strict=True) if won]
 
 
+def cell_counts(cells, episode_cell: np.ndarray,
+                episode_success: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Successes and episodes of each of ``cells`` among the rollouts (``episode_cell``,
+    ``episode_success``)."""
+    visits = np.asarray(episode_cell)[None, :] == np.asarray(cells)[:, None]
+    return (visits & episode_success).sum(1), visits.sum(1)
+
+
 def success_weights(frame_cell: np.ndarray, episode_cell: np.ndarray,
                     episode_success: np.ndarray) -> np.ndarray:
     """``inverse-success`` weights of one round's kept frames, mean 1: 1/p of their cell."""
     if len(frame_cell) == 0:
         return np.zeros(0)
-    cells, index = np.unique(episode_cell, return_inverse=True)
-    rate = np.bincount(index, weights=episode_success) / np.bincount(index)
-    weights = 1.0 / rate[np.searchsorted(cells, frame_cell)]
+    cells = np.unique(episode_cell)
+    successes, episodes = cell_counts(cells, episode_cell, episode_success)
+    weights = 1.0 / (successes / episodes)[np.searchsorted(cells, frame_cell)]
     return weights / weights.mean()
 
 
@@ -130,8 +138,8 @@ def failure_probabilities(cells: list[str], episode_cell: np.ndarray,
     """``failure`` rollout probabilities: each cell's in proportion to 1 - p, p = (s + 1) /
     (n + 2) its success rate over the rollouts so far (Laplace-smoothed: an unvisited cell
     counts as 1/2, and no cell's probability is 0)."""
-    failure = np.array([1 - (episode_success[episode_cell == c].sum() + 1) /
-                        ((episode_cell == c).sum() + 2) for c in cells])
+    successes, episodes = cell_counts(cells, episode_cell, episode_success)
+    failure = 1 - (successes + 1) / (episodes + 2)
     return dict(zip(cells, (failure / failure.sum()).tolist(), strict=True))
 
 
@@ -181,8 +189,8 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
                 if len(finished) < cfg.episodes:
                     finished.append(running[i])
                     success.append(bool(info["final_info"]["success"][i]))
-                    cells.append(f'{info["final_info"]["object_set"][i]}/'
-                                 f'{info["final_info"]["pair"][i]}')
+                    cells.append(cell_key(info["final_info"]["object_set"][i],
+                                          info["final_info"]["pair"][i]))
                     bar.update()
                     bar.set_postfix(success=f"{np.mean(success):.0%}")
                 running[i] = []
@@ -209,11 +217,13 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
 
 def rollout_summary(kept: dict[str, np.ndarray]) -> dict:
     """A round's episodes, successes, environment steps and [successes, episodes] per cell."""
-    cells, success = kept["episode_cell"], kept["episode_success"]
+    success = kept["episode_success"]
+    cells = sorted(set(kept["episode_cell"]))
+    successes, episodes = cell_counts(cells, kept["episode_cell"], success)
     return {"rollout_episodes": len(success), "rollout_successes": int(success.sum()),
             "rollout_env_steps": int(kept["env_steps"]),
-            "rollout_cells": {c: [int(success[cells == c].sum()), int((cells == c).sum())]
-                              for c in sorted(set(cells))}}
+            "rollout_cells": {c: [int(s), int(n)]
+                              for c, s, n in zip(cells, successes, episodes, strict=True)}}
 
 
 def _anchor_dataset(cfg: SelfImitationConfig) -> str:
@@ -238,9 +248,7 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
     if cfg.cell_sampling not in CELL_SAMPLINGS:
         raise ValueError(f"unknown --cell-sampling {cfg.cell_sampling!r}; choose from "
                          f"{', '.join(CELL_SAMPLINGS)}")
-    if cfg.mixed_precision not in MIXED_PRECISION:
-        raise ValueError(f"unknown mixed_precision {cfg.mixed_precision!r}; choose from "
-                         f"{', '.join(MIXED_PRECISION)}")
+    bf16 = autocast_bf16(cfg.mixed_precision)
     run = Path(cfg.out)
     policy = load_run_executor(cfg.policy, run, cfg.resume)
     dataset = open_dataset(_anchor_dataset(cfg))
@@ -257,7 +265,6 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
         saved = load_optimizer(run / "last", optimizer)
         done, best, history = saved["round"], saved["best"], saved["history"]
     run.mkdir(parents=True, exist_ok=True)
-    bf16 = autocast_bf16(cfg.mixed_precision)
     (run / "self_imitation_config.json").write_text(json.dumps(
         asdict(cfg) | {"bf16_autocast": bf16}, indent=1))
     tb = SummaryWriter(run / "tb")
@@ -267,7 +274,7 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
         nonlocal best
         policy.eval()
         rates = evaluate_pairs(policy, cfg.pairs, sets, cfg.eval_episodes)
-        score = float(np.mean([r for per in rates.values() for r in per.values()]))
+        score = mean_success(rates)
         history.append({"round": done, "success": rates, "mean": score} | rollout)
         tb.add_scalar("eval/success", score, done)
         if score > best:
@@ -283,7 +290,7 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
     anchor_frames = len(cache)
     weights = [np.ones(anchor_frames)]  # inverse-success: sampling weight of each cached frame
     episode_cell, episode_success = [], []  # every rollout so far, for cell_sampling=failure
-    cells = [f"{s}/{p}" for s in cfg.sets for p in cfg.pairs]
+    cells = [cell_key(s, p) for s in cfg.sets for p in cfg.pairs]
 
     def add(kept: dict[str, np.ndarray]) -> None:
         cache.add(kept["images"], kept["state"], kept["action"])
