@@ -18,7 +18,9 @@ demo: $(VENV)/.installed
 	$(VENV)/bin/de-distill demo
 
 test: $(VENV)/.installed
-	$(PY) -m pytest -q tests
+	@echo "cpu: $$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs);" \
+	  "flags: $$(grep -owE 'avx2|avx512f|amx_bf16' /proc/cpuinfo | sort -u | xargs)"
+	$(PY) -m pytest -q --durations=15 tests
 	$(VENV)/bin/ruff check de_distill tests bench docs
 
 lint: $(VENV)/.installed

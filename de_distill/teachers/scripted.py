@@ -152,6 +152,15 @@ def ridge_yaw(triangles: np.ndarray, yaw: float, cfg: ExpertConfig) -> float | N
     return float(yaws[np.argmin(np.abs(yaws - yaw))])
 
 
+def grasp_height(vertices: np.ndarray, cfg: ExpertConfig) -> float:
+    """TCP height at which to close on a prop: mid-way up a low prop (at most 25 mm up),
+    and never so low that the palm comes within ``cfg.palm_clearance`` of a tall prop's top
+    (pressed down by the palm, a standing prop topples or jams the fingers)."""
+    low, high = float(vertices[:, 2].min()), float(vertices[:, 2].max())
+    return max(min(high - 0.025, low + 0.025), low + 0.012,
+               high - PALM_HEIGHT + cfg.palm_clearance, WORKSPACE_LOW[2] + 0.001)
+
+
 def _yaw_rate(error: float, cfg: ExpertConfig) -> float:
     return float(np.clip(cfg.yaw_gain * error, -MAX_YAW_RATE, MAX_YAW_RATE)) / MAX_YAW_RATE
 
@@ -205,9 +214,7 @@ def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfi
     else:
         plan = plan_grasp(top_v, scene.object_com(task.top), yaw, cfg)
         centre = np.clip(plan.centre, WORKSPACE_LOW[:2], WORKSPACE_HIGH[:2])
-        low = float(top_v[:, 2].min())
-        grasp_z = max(min(top_high - 0.025, low + 0.025), low + 0.012,
-                      top_high - PALM_HEIGHT + cfg.palm_clearance, WORKSPACE_LOW[2] + 0.001)
+        grasp_z = grasp_height(top_v, cfg)
         hover_z = max(grasp_z + cfg.approach_height, top_high + 0.03)
         travel_z = max(hover_z, others_high + 0.03)
         yaw_err = plan.yaw - yaw

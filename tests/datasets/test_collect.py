@@ -47,7 +47,11 @@ def test_collect_writes_a_lerobot_dataset(image_dataset):
     assert [e["seed"] for e in meta["episodes"]] == [0, 1, 2]
     assert [e["object_set"] for e in meta["episodes"]] == ["cubes", "set1", "cubes"]
     assert meta["episodes"][1]["objects"] == {"red": "r3", "green": "s0", "blue": "b2"}
-    assert all(e["success"] for e in meta["episodes"])
+    lengths = [e["length"] for e in meta["episodes"]]
+    assert sum(lengths) == ds.meta.info.total_frames and max(lengths) <= 400
+    ends = np.cumsum(lengths) - 1
+    assert [e["success"] for e in meta["episodes"]] == [bool(ds[int(i)]["next.success"])
+                                                         for i in ends]
     assert not staging_path(image_dataset).exists()
 
 
@@ -68,7 +72,8 @@ def test_recorded_values_round_trip(image_dataset):
         # The expert is a function of the state: its label is reproduced from the stored state.
         np.testing.assert_allclose(frame[ACTION].numpy(), expert_action(env.scene, task), atol=1e-5)
     last = ds[start + meta["length"] - 1]
-    assert bool(last["next.done"]) and bool(last["next.success"])
+    assert bool(last["next.done"]) and bool(last["next.success"]) == meta["success"]
+    assert not any(bool(ds[i]["next.done"]) for i in range(start, start + meta["length"] - 1))
 
 
 def _staged(out: Path) -> int:

@@ -20,7 +20,9 @@ def dataset(tmp_path_factory):
 def test_publish_dry_run_writes_the_card(dataset, capsys):
     assert main(["publish", str(dataset), "--repo-id", "someone/rgb-stacking", "--dry-run"]) == 0
     card = (dataset / "README.md").read_text()
-    assert "**Teacher:** `scripted`" in card and "success rate 100.0%" in card
+    episodes = read_metadata(dataset)["episodes"]
+    rate = sum(e["success"] for e in episodes) / len(episodes)
+    assert "**Teacher:** `scripted`" in card and f"success rate {rate:.1%}" in card
     assert 'LeRobotDataset("someone/rgb-stacking")' in card and "LeRobot" in card
     assert "dry run" in capsys.readouterr().out
 

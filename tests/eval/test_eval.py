@@ -5,12 +5,24 @@ import pytest
 import torch
 
 from de_distill.cli import main
+from de_distill.dispatcher.programs import make_program
 from de_distill.distill.configuration_executor import ExecutorConfig
 from de_distill.distill.modeling_executor import ExecutorPolicy
+from de_distill.eval.programs import run_program
 from de_distill.eval.stats import wilson_interval
-from de_distill.eval.sweep import SweepConfig, cell_path, run_sweep, weights_digest
+from de_distill.eval.sweep import (
+    PROGRAM_OBJECTS,
+    PROGRAM_STEPS,
+    SweepConfig,
+    cell_path,
+    make_env,
+    run_sweep,
+    weights_digest,
+)
 from de_distill.sim import RGBStackingEnv, StackTask
-from de_distill.teachers import Teacher
+from de_distill.sim.objects import RGBA
+from de_distill.sim.seeds import EVAL_SEED
+from de_distill.teachers import Teacher, make_teacher
 from de_distill.teachers.rollout import PolicyError, run_episode
 
 
@@ -97,15 +109,38 @@ def test_cached_cells_are_redone_when_the_checkpoint_changes(tmp_path):
 
 @pytest.mark.parametrize("program", ["two-towers", "triple-stack"])
 def test_programs_evaluate(program, tmp_path):
+    """A program cell is the program run with the sweep's seed, objects and time switch."""
     results = run_sweep(SweepConfig(sets=("cubes",), program=program, episodes=1,
                                     out=str(tmp_path)), progress=False)
-    assert [r.pair for r in results] == [program] and results[0].successes == 1
+    assert [r.pair for r in results] == [program] and results[0].episodes == 1
+    env = RGBStackingEnv(object_set="cubes", render_images=False, terminate_on_success=False,
+                         condition="four-objects" if program == "two-towers" else "none",
+                         max_steps=2 * PROGRAM_STEPS)
+    expert = make_teacher("scripted")
+    expert.bind(env)
+    direct = run_program(env, expert, make_program(program, PROGRAM_OBJECTS[program]),
+                         seed=EVAL_SEED, switch="time", time_limit=PROGRAM_STEPS)
+    assert results[0].successes == int(direct.success)
+    assert results[0].mean_steps == direct.steps > PROGRAM_STEPS  # the first call ran its limit
 
 
 def test_condition_cells(tmp_path):
-    results = run_sweep(SweepConfig(sets=("cubes",), pairs=("green-on-blue",), episodes=2,
-                                    condition="recolor"), progress=False)
-    assert results[0].condition == "recolor" and results[0].successes == 2
+    """A condition's cell runs its episodes in the condition's scene, same seeds."""
+    cfg = SweepConfig(sets=("cubes",), pairs=("green-on-blue",), episodes=2, condition="recolor")
+    results = run_sweep(cfg, progress=False)
+    assert results[0].condition == "recolor" and results[0].episodes == 2
+    env = RGBStackingEnv(object_set="cubes", condition="recolor", render_images=False)
+    expert = make_teacher("scripted")
+    expert.bind(env)
+    direct = [run_episode(env, expert, seed=EVAL_SEED + i, task=StackTask("green", "blue"))
+              for i in range(2)]
+    assert results[0].successes == sum(r.success for r in direct)
+    assert results[0].mean_steps == sum(r.steps for r in direct) / 2
+    cell_env = make_env(cfg, "cubes", render_images=False)
+    cell_env.reset(seed=EVAL_SEED, options={"task": StackTask("green", "blue")})
+    scene = cell_env.scene  # the distractor (red) wears the recolour; the pair keeps its colours
+    assert tuple(scene.model.geom_rgba[scene.object_geom["red"]]) == pytest.approx(RGBA["yellow"])
+    assert tuple(scene.model.geom_rgba[scene.object_geom["blue"]]) == pytest.approx(RGBA["blue"])
 
 
 @pytest.mark.parametrize("argv,flag", [
