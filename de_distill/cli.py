@@ -229,16 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from de_distill.eval.report import (
-        comparison_plot,
-        heatmaps,
-        markdown_table,
-        slug,
-        write_results,
-    )
-    from de_distill.eval.sweep import SweepConfig, make_env, run_sweep
-    from de_distill.eval.video import rollout_video
-    from de_distill.teachers import make_teacher
+    from de_distill.eval.evaluate import evaluate
+    from de_distill.eval.report import markdown_table
+    from de_distill.eval.sweep import SweepConfig
 
     out = args.out or Path("outputs/eval")
     cfg = SweepConfig(policies=tuple(args.policy or ["scripted"]), sets=args.sets,
@@ -247,18 +240,7 @@ def _evaluate(args: argparse.Namespace) -> int:
                       program=args.program,
                       out=str(out))
     start = time.time()
-    results = run_sweep(cfg)
-    write_results(out, results)
-    heatmaps(out, results)
-    comparison_plot(out, results)
-    if not args.program and args.videos > 0:
-        for policy_spec in cfg.policies:
-            env = make_env(cfg, cfg.sets[0])
-            policy = make_teacher(policy_spec)
-            policy.bind(env)
-            for pair in cfg.columns[: args.videos]:
-                rollout_video(out / "videos" / f"{slug(policy_spec)}_{pair}.mp4", env, policy,
-                              StackTask.parse(pair), seed=cfg.seed)
+    results = evaluate(cfg, args.videos)
     print(f"\nsuccess per set and pair ({args.episodes} episodes per cell, "
           f"{time.time() - start:.0f} s; results in {out})\n{markdown_table(results)}")
     return 0

@@ -8,11 +8,31 @@ worker redoes the episode it had in flight.
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing as mp
+import os
+import signal
+import sys
 from collections.abc import Callable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from types import ModuleType
 from typing import Any
+
+PR_SET_PDEATHSIG = 1
+"""Linux prctl option: the signal a process gets when its parent dies."""
+
+
+def die_with_parent(parent: int) -> None:
+    """Call first in a child process: the kernel SIGKILLs it when its parent (pid ``parent``)
+    dies, however the parent dies, so no worker outlives a killed run and writes beside the
+    next one; a child whose parent is already gone exits at once. A no-op in the parent
+    itself (gymnasium's vector env also calls its workers' factory there)."""
+    if os.getpid() == parent:
+        return
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:
+        os._exit(1)
 
 
 def init_ray(address: str, workers: int) -> ModuleType:
@@ -77,7 +97,9 @@ class _Worker:
 
 
 def make_pool(workers: int, ray_address: str = "") -> Executor:
-    """A Ray pool when ``ray_address`` is given, else ``workers`` spawned local processes."""
+    """A Ray pool when ``ray_address`` is given, else ``workers`` spawned local processes
+    that die with this one."""
     if ray_address:
         return RayPool(ray_address, workers)
-    return ProcessPoolExecutor(max(1, workers), mp_context=mp.get_context("spawn"))
+    return ProcessPoolExecutor(max(1, workers), mp_context=mp.get_context("spawn"),
+                               initializer=die_with_parent, initargs=(os.getpid(),))

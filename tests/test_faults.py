@@ -22,23 +22,9 @@ from de_distill.cli import main
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.datasets.recording import is_dataset, partial_path
-from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.distill.policy_teacher import load_policy
 
 CLI = [sys.executable, "-m", "de_distill.cli"]
-
-
-@pytest.fixture(scope="module")
-def source(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("faults") / "expert"
-    return collect(CollectConfig(out=str(out), sets=("cubes", "set1"), episodes=3,
-                                 use_videos=False), progress=False)
-
-
-@pytest.fixture(scope="module")
-def views(source) -> Path:
-    return render_dataset(RenderConfig(input=str(source), out=str(source.parent / "views")),
-                          progress=False)
 
 
 def _episodes(root: Path) -> list[dict[str, np.ndarray]]:

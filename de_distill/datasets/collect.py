@@ -24,6 +24,7 @@ from de_distill.datasets.features import (
 )
 from de_distill.datasets.recording import DatasetWriter, is_dataset
 from de_distill.datasets.staging import EpisodeMeta, Staging
+from de_distill.locking import writes_output
 from de_distill.parallel import make_pool
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
@@ -159,6 +160,7 @@ def _check_resume(cfg: CollectConfig, staging: Staging) -> None:
         saved.write_text(json.dumps(mine))
 
 
+@writes_output("collect", lambda cfg, *_, **__: cfg.out)
 def collect(cfg: CollectConfig, progress: bool = True) -> Path:
     """Collect ``cfg.episodes`` episodes into a LeRobot dataset at ``cfg.out``."""
     cfg.validate()

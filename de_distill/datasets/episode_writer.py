@@ -168,10 +168,17 @@ class EpisodeArrayWriter(LeRobotDatasetWriter):
             video_key=key, chunk_index=video.chunk, file_index=video.file)
         target.parent.mkdir(parents=True, exist_ok=True)
         inputs = [target, *video.pending] if target.exists() else video.pending
+        missing = [p for p in inputs if not p.is_file()]
+        if missing:
+            raise RuntimeError(f"cannot join the videos of {key}: {missing[0]} is gone")
         if len(inputs) == 1:
             shutil.move(inputs[0], target)
         else:
-            concatenate_video_files(inputs, target)
+            try:
+                concatenate_video_files(inputs, target)
+            except av.FFmpegError as exc:  # PyAV names its temporary list, not the culprit
+                raise RuntimeError(f"joining the videos of {key} into {target.name} failed: "
+                                   f"{exc}") from None
         for path in video.pending:
             path.unlink(missing_ok=True)
         video.pending = []

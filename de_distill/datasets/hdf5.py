@@ -22,8 +22,10 @@ from de_distill.datasets.features import (
 )
 from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.datasets.recording import DatasetWriter, is_dataset, read_metadata
+from de_distill.locking import writes_output
 
 
+@writes_output("export", lambda root, path, *_, **__: path)
 def export_hdf5(root: Path, path: Path, progress: bool = True) -> Path:
     """Write the dataset as one robomimic-style HDF5 file (written aside, then renamed)."""
     ds = open_dataset(root)
@@ -66,6 +68,7 @@ def export_hdf5(root: Path, path: Path, progress: bool = True) -> Path:
     return path
 
 
+@writes_output("import", lambda path, out, **_: out)
 def import_hdf5(path: Path, out: Path, *, use_videos: bool = False,
                 progress: bool = True) -> Path:
     """Read a robomimic-style HDF5 file (ours or with the same layout) into a LeRobot dataset."""

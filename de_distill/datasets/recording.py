@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import queue
 import shutil
 from pathlib import Path
@@ -10,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from de_distill.datasets.features import METADATA_FILE
+from de_distill.parallel import die_with_parent
 
 VIDEO_CODECS = ("h264", "libsvtav1")
 """Video encoders offered for camera features (h264 is the fast one on CPUs)."""
@@ -49,6 +51,9 @@ class DatasetWriter:
                                          depth_encoder=None, encoder_threads=None,
                                          batch_encoding_size=1)
         self.episodes: list[dict] = []
+        """Our metadata of each episode written."""
+        self.lengths: list[int] = []
+        """Frames of each episode written."""
 
     @staticmethod
     def video_encoder(vcodec: str):
@@ -65,12 +70,23 @@ class DatasetWriter:
     def add_episode(self, frames: dict[str, np.ndarray], task: str, meta: dict) -> None:
         self.writer.save_arrays(frames, task)
         self.episodes.append(meta)
+        self.lengths.append(len(next(iter(frames.values()))))
 
     def finish(self, info: dict) -> Path:
-        """Finalize, write our sidecar metadata, and move the dataset into place."""
+        """Finalize, write our sidecar metadata, check that the dataset reads back as written
+        (:func:`verify_dataset`), and only then move it into place."""
+        from de_distill.datasets.verify import DatasetCheckError, verify_dataset
+
         self.writer.finalize()
         sidecar = self.root / METADATA_FILE
         sidecar.write_text(json.dumps(info | {"episodes": self.episodes}, indent=1))
+        try:
+            verify_dataset(self.root, self.lengths)
+        except DatasetCheckError as exc:
+            raise DatasetCheckError(
+                f"{self.out} was not written: the finished dataset failed its check ({exc}); "
+                "run the same command again (collect continues from its staged episodes with "
+                "--resume)") from None
         if self.out.exists():
             shutil.rmtree(self.out)
         self.root.replace(self.out)
@@ -83,7 +99,8 @@ def read_metadata(root: Path) -> dict:
     return json.loads(path.read_text()) if path.is_file() else {}
 
 
-def _writer_process(args: tuple, inbox, outbox) -> None:
+def _writer_process(parent: int, args: tuple, inbox, outbox) -> None:
+    die_with_parent(parent)
     try:
         writer = DatasetWriter(*args[:4], **args[4])
         while True:
@@ -106,7 +123,7 @@ class BackgroundDatasetWriter:
         ctx = mp.get_context("spawn")
         self._inbox, self._outbox = ctx.Queue(maxsize=2), ctx.Queue()
         self._process = ctx.Process(target=_writer_process,
-                                    args=((out, repo_id, fps, features, kwargs),
+                                    args=(os.getpid(), (out, repo_id, fps, features, kwargs),
                                           self._inbox, self._outbox), daemon=True)
         self._process.start()
 

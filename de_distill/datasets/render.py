@@ -13,6 +13,7 @@ from de_distill.datasets.reading import camera_frames, open_dataset, read_episod
 from de_distill.datasets.recording import BackgroundDatasetWriter, is_dataset, read_metadata
 from de_distill.dispatcher import Dispatcher, make_segmenter, parse_task
 from de_distill.dispatcher.representations import check_representation
+from de_distill.locking import writes_output
 from de_distill.sim.arena import SceneLayout
 from de_distill.sim.objects import object_spec
 from de_distill.sim.scene import Scene
@@ -123,6 +124,7 @@ class DatasetRenderer:
                 scene.close()
 
 
+@writes_output("render", lambda cfg, *_, **__: cfg.out)
 def render_dataset(cfg: RenderConfig, progress: bool = True) -> Path:
     """Re-render ``cfg.input`` through the dispatcher into a new dataset at ``cfg.out``."""
     return DatasetRenderer(cfg).run(progress)

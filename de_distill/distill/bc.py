@@ -29,6 +29,7 @@ from de_distill.distill.configuration_monolithic import MonolithicConfig
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.modeling_monolithic import MonolithicPolicy
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, StudentTeacher, load_policy
+from de_distill.locking import writes_output
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.seeds import FINETUNE_SELECTION_SEED, SELECTION_SEED, dagger_seed
@@ -240,11 +241,30 @@ def save_checkpoint(path: Path, policy: ExecutorPolicy, optimizer=None,
                 tensors[f"{pid}.{key}"] = torch.as_tensor(value).clone()
         save_file(tensors, tmp / "optimizer.safetensors")
         (tmp / "train_state.json").write_text(json.dumps(meta | (state or {})))
+    check_checkpoint(tmp, policy, optimizer is not None)
     old = path.with_name(path.name + ".old")
     if path.exists():
         path.replace(old)
     tmp.replace(path)
     shutil.rmtree(old, ignore_errors=True)
+
+
+def check_checkpoint(path: Path, policy: ExecutorPolicy, resumable: bool) -> None:
+    """Refuse to publish a checkpoint directory that does not load back to ``policy``'s
+    weights (and, if ``resumable``, whose optimizer state and training state do not read)."""
+    try:
+        loaded = load_policy(path).state_dict()
+        if resumable:
+            load_file(path / "optimizer.safetensors")
+            json.loads((path / "train_state.json").read_text())
+    except Exception as exc:  # whatever broke the files: the checkpoint is not kept
+        raise RuntimeError(f"checkpoint {path} does not load back ({exc}); the previous "
+                           "checkpoint was kept: run again with --resume") from None
+    mine = policy.state_dict()
+    if loaded.keys() != mine.keys() or not all(
+            torch.equal(loaded[k], mine[k].detach().cpu()) for k in mine):
+        raise RuntimeError(f"checkpoint {path} loads back with other weights; the previous "
+                           "checkpoint was kept: run again with --resume")
 
 
 def load_optimizer(path: Path, optimizer) -> dict:
@@ -294,6 +314,7 @@ def _initial_policy(path: Path, expected: ExecutorConfig) -> ExecutorPolicy:
     return policy
 
 
+@writes_output("train", lambda cfg, *_, **__: cfg.out)
 def train(cfg: TrainConfig, progress: bool = True) -> Path:
     """Run behaviour cloning; returns the run directory (best policy in ``best/``)."""
     from torch.utils.tensorboard import SummaryWriter

@@ -32,6 +32,7 @@ from de_distill.distill.bc import (
     save_checkpoint,
 )
 from de_distill.distill.rl_env import PRIVILEGED_NAMES, make_vector_env
+from de_distill.locking import writes_output
 from de_distill.sim.task import ALL_PAIRS
 
 
@@ -141,6 +142,7 @@ def _true_next(obs: dict[str, np.ndarray], done: np.ndarray,
     return fixed
 
 
+@writes_output("finetune", lambda cfg, *_, **__: cfg.out)
 def finetune(cfg: FinetuneConfig, progress: bool = True) -> Path:
     """Fine-tune ``cfg.policy`` with PPO; returns the run directory (best in ``best/``)."""
     from torch.utils.tensorboard import SummaryWriter

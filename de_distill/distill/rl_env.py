@@ -11,7 +11,8 @@ Three small wrappers, composed in :func:`make_finetune_env`:
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import os
+from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from typing import Any
 
@@ -19,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from de_distill.dispatcher import Dispatcher, make_segmenter
+from de_distill.parallel import die_with_parent
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.task import StackTask
@@ -162,5 +164,12 @@ def make_vector_env(num_envs: int, **kwargs: Any) -> gym.vector.VectorEnv:
     fn = partial(make_finetune_env, **kwargs)
     if num_envs == 1:
         return gym.vector.SyncVectorEnv([fn], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    return gym.vector.AsyncVectorEnv([fn] * num_envs, context="spawn",
+    in_worker = partial(_worker_env, os.getpid(), fn)
+    return gym.vector.AsyncVectorEnv([in_worker] * num_envs, context="spawn",
                                      autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+
+
+def _worker_env(parent: int, make: Callable[[], gym.Env]) -> gym.Env:
+    """An environment built in a vector-env worker process that dies with its parent."""
+    die_with_parent(parent)
+    return make()

@@ -38,6 +38,7 @@ from de_distill.distill.bc import (
 )
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.rl_env import cell_key, make_vector_env
+from de_distill.locking import writes_output
 from de_distill.sim.seeds import self_imitation_seed
 from de_distill.sim.task import ALL_PAIRS
 
@@ -236,6 +237,7 @@ def _anchor_dataset(cfg: SelfImitationConfig) -> str:
     return json.loads(config.read_text())["dataset"]
 
 
+@writes_output("finetune", lambda cfg, *_, **__: cfg.out)
 def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
     """Fine-tune ``cfg.policy`` by self-imitation; returns the run directory (``best/``)."""
     from torch.utils.tensorboard import SummaryWriter

@@ -18,6 +18,7 @@ from de_distill.distill.bc import TrainConfig, train
 from de_distill.eval.report import comparison_plot, heatmaps, markdown_table, write_results
 from de_distill.eval.sweep import SweepConfig, run_sweep
 from de_distill.eval.video import rollout_video
+from de_distill.locking import writes_output
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.task import ALL_PAIRS, StackTask
 from de_distill.teachers import make_teacher
@@ -60,6 +61,7 @@ def _check_reusable(episodes: Path, cfg: DemoConfig) -> None:
                          "delete it or pass --out NEW_DIR")
 
 
+@writes_output("demo", lambda cfg: cfg.out)
 def run_demo(cfg: DemoConfig) -> str:
     """Run every stage (finished stages are reused) and return the comparison table."""
     out = Path(cfg.out)

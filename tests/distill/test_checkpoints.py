@@ -1,0 +1,35 @@
+"""A checkpoint is published only once it loads back to the weights it was written from."""
+
+import pytest
+import torch
+
+from de_distill.distill import ExecutorConfig, ExecutorPolicy
+from de_distill.distill.bc import save_checkpoint
+from de_distill.distill.policy_teacher import load_policy
+
+
+def test_a_checkpoint_that_does_not_load_back_keeps_the_previous_one(tmp_path, monkeypatch):
+    torch.manual_seed(0)
+    policy = ExecutorPolicy(ExecutorConfig())
+    optimizer = torch.optim.Adam(policy.parameters())
+    save_checkpoint(tmp_path / "last", policy, optimizer, {"step": 1})
+    first = {k: v.clone() for k, v in policy.state_dict().items()}
+    with torch.no_grad():
+        for p in policy.parameters():
+            p.add_(1.0)
+    save = ExecutorPolicy.save_pretrained
+
+    def truncating(self, directory, *args, **kwargs):  # a write cut short (disk, kill)
+        save(self, directory, *args, **kwargs)
+        weights = directory / "model.safetensors"
+        weights.write_bytes(weights.read_bytes()[:100])
+
+    monkeypatch.setattr(ExecutorPolicy, "save_pretrained", truncating)
+    with pytest.raises(RuntimeError, match="does not load back.*previous checkpoint was kept"):
+        save_checkpoint(tmp_path / "last", policy, optimizer, {"step": 2})
+    kept = load_policy(tmp_path / "last").state_dict()
+    assert all(torch.equal(kept[k], first[k]) for k in first)
+    monkeypatch.undo()
+    save_checkpoint(tmp_path / "last", policy, optimizer, {"step": 2})
+    saved, mine = load_policy(tmp_path / "last").state_dict(), policy.state_dict()
+    assert all(torch.equal(saved[k], mine[k]) for k in mine)
