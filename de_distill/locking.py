@@ -61,7 +61,11 @@ def _acquire(path: Path, out: str | Path, command: str) -> int:
 
 @contextmanager
 def output_lock(out: str | Path, command: str) -> Iterator[None]:
-    """Hold ``OUT.lock`` while the block writes ``out``; refuse at once if a run holds it."""
+    """Hold ``OUT.lock`` while the block writes ``out``; refuse at once if a run holds it.
+    In a ``torchrun`` job rank 0 holds it for the whole job (the other ranks write nothing)."""
+    if os.environ.get("RANK", "0") != "0":
+        yield
+        return
     path = lock_path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd = _acquire(path, out, command)
