@@ -1,4 +1,4 @@
-"""The ``de-distill`` command: parses flags and calls the library."""
+"""The ``de-distill`` command: parses flags and calls the library (no logic of its own)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
+from de_distill.datasets.recording import VIDEO_CODECS
 from de_distill.dispatcher.programs import PROGRAMS
 from de_distill.dispatcher.representations import REPRESENTATIONS
 from de_distill.sim.env import CONDITIONS
@@ -83,13 +84,36 @@ def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes
     p.add_argument("--sets", type=_sets, default=_sets(sets),
                    help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
     p.add_argument("--pairs", type=_pairs, default=_pairs(pairs),
-                   help="comma-separated TOP-on-BOTTOM pairs, or 'all' for the six")
+                   help=f"comma-separated TOP-on-BOTTOM pairs, or 'all' for the six "
+                        f"(default: {pairs})")
     p.add_argument("--episodes", type=_positive, default=episodes, help="episodes per cell")
     p.add_argument("--workers", type=_positive, default=1, help="parallel processes")
     _add_ray_flag(p)
     p.add_argument("--seed", type=int, default=EVAL_SEED,
                    help=f"first episode seed (default {EVAL_SEED}: unseen by collect and train)")
     p.add_argument("--out", type=Path, default=None, help="directory for results and videos")
+
+
+DESCRIPTION = """\
+Hindsight transfer for robot learning: turn a policy that knows one task ("stack red on
+blue") into a Dispatcher/Executor controller that stacks any object on any other.
+
+usual order: collect -> render -> train -> eval  (or `de-distill demo` for all four)"""
+
+EXAMPLES = {
+    "demo": "de-distill demo --out outputs/demo",
+    "eval": "de-distill eval --policy checkpoint:runs/de/best --sets cubes,set1 --pairs all "
+            "--out outputs/eval",
+    "collect": "de-distill collect --teacher pretrained --sets cubes,set1 --episodes 50 "
+               "--out data/teacher",
+    "render": "de-distill render --input data/teacher --out data/views --backend color",
+    "publish": "de-distill publish data/views --repo-id USER/rgb-stacking-views --dry-run",
+    "export": "de-distill export data/teacher --format hdf5 --out teacher.hdf5",
+    "import": "de-distill import teacher.hdf5 --out data/teacher_again",
+    "train": "de-distill train --dataset data/views --arch executor --steps 3000 --out runs/de",
+    "finetune": "de-distill finetune --policy runs/de/best --out runs/de_rl",
+}
+"""One example line per command, shown at the end of its --help."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -99,9 +123,35 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Each option's default after its help, lists as written on the command line."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        shown_at_all = default is not None and default is not False and default != "" \
+            and default is not argparse.SUPPRESS
+        if action.option_strings and shown_at_all and "default" not in text:
+            shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
+            text += f" (default: {str(shown).replace('%', '%%')})"
+        return text
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="de-distill", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    from de_distill import __version__
+
+    parser = _Parser(prog="de-distill", description=DESCRIPTION, formatter_class=_HelpFormatter)
+    parser.add_argument("--version", action="version", version=f"de-distill {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    class _Commands:  # every command's parser shows defaults and its example
+        @staticmethod
+        def add_parser(name: str, **kwargs) -> argparse.ArgumentParser:
+            return commands.add_parser(name, formatter_class=_HelpFormatter,
+                                       description=kwargs.get("help"),
+                                       epilog=f"example:\n  {EXAMPLES[name]}", **kwargs)
+
+    sub = _Commands()
     demo = sub.add_parser("demo", help="the whole hindsight transfer on a small default")
     demo.add_argument("--out", type=Path, default=Path("outputs/demo"), help="report directory")
     demo.add_argument("--teacher", default="pretrained", help="teacher spec")
@@ -129,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--episodes", type=_positive, default=10, help="episodes to keep")
     co.add_argument("--out", type=Path, required=True, help="output dataset directory")
     co.add_argument("--images", action="store_true", help="lossless PNG images instead of video")
-    co.add_argument("--vcodec", choices=("h264", "libsvtav1"), default="h264")
+    co.add_argument("--vcodec", choices=VIDEO_CODECS, default="h264", help="video encoder")
     co.add_argument("--image-size", type=_positive, default=64, help="camera resolution")
     co.add_argument("--successful-only", action="store_true", help="keep successful episodes")
     co.add_argument("--workers", type=_positive, default=1, help="rollout processes")
@@ -143,8 +193,10 @@ def build_parser() -> argparse.ArgumentParser:
     re_ = sub.add_parser("render", help="re-render a dataset through the dispatcher")
     re_.add_argument("--input", type=Path, required=True, help="source LeRobot dataset")
     re_.add_argument("--out", type=Path, required=True, help="output dataset directory")
-    re_.add_argument("--representation", choices=tuple(REPRESENTATIONS), default="mask+edge")
-    re_.add_argument("--backend", choices=("sim", "color", "owlvit"), default="sim")
+    re_.add_argument("--representation", choices=tuple(REPRESENTATIONS), default="mask+edge",
+                     help="what the executor sees per camera")
+    re_.add_argument("--backend", choices=("sim", "color", "owlvit"), default="sim",
+                     help="segmentation: simulator ground truth, colour, or OWL-ViT")
     re_.add_argument("--task", type=_any_task, default=None,
                      help="task override, e.g. 'stack green on red'")
     re_.add_argument("--owlvit-model", default="", help="OWL-ViT model directory")
@@ -152,12 +204,13 @@ def build_parser() -> argparse.ArgumentParser:
     pu = sub.add_parser("publish", help="validate a dataset, write its card, push it to the hub")
     pu.add_argument("dataset", type=Path, help="dataset directory")
     pu.add_argument("--repo-id", required=True, help="hub repository, USER/NAME")
-    pu.add_argument("--dry-run", action="store_true", help="everything but the upload")
+    pu.add_argument("--dry-run", action="store_true",
+                    help="validate and print the card; write and upload nothing")
     pu.add_argument("--private", action="store_true", help="create a private repository")
 
     ex = sub.add_parser("export", help="write a dataset as a robomimic-style HDF5 file")
     ex.add_argument("dataset", type=Path, help="dataset directory")
-    ex.add_argument("--format", choices=("hdf5",), default="hdf5")
+    ex.add_argument("--format", choices=("hdf5",), default="hdf5", help="file format")
     ex.add_argument("--out", type=Path, required=True, help="output .hdf5 file")
 
     im = sub.add_parser("import", help="read a robomimic-style HDF5 file into a LeRobot dataset")
@@ -167,18 +220,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("train", help="behaviour-clone a student on a LeRobot dataset")
     tr.add_argument("--dataset", type=Path, required=True, help="training dataset directory")
-    tr.add_argument("--arch", choices=("executor", "monolithic"), default="executor")
+    tr.add_argument("--arch", choices=("executor", "monolithic"), default="executor",
+                    help="D/E executor on dispatcher views, or monolithic on RGB")
     tr.add_argument("--out", type=Path, required=True, help="run directory")
     tr.add_argument("--steps", type=_positive, default=3000, help="optimiser steps")
-    tr.add_argument("--batch-size", type=_positive, default=256)
-    tr.add_argument("--lr", type=float, default=1e-3)
+    tr.add_argument("--batch-size", type=_positive, default=256, help="frames per step")
+    tr.add_argument("--lr", type=float, default=1e-3, help="learning rate (cosine to 0.1x)")
     tr.add_argument("--eval-every", type=int, default=1000, help="steps between rollouts")
     tr.add_argument("--eval-episodes", type=_positive, default=10, help="episodes per set")
     tr.add_argument("--eval-sets", type=_sets, default=(), help="sets to evaluate on")
     tr.add_argument("--dagger-rounds", type=int, default=0, help="DAgger rounds after BC")
-    tr.add_argument("--dagger-episodes", type=_positive, default=10)
-    tr.add_argument("--dagger-steps", type=_positive, default=1000)
-    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--dagger-episodes", type=_positive, default=10,
+                    help="student episodes the teacher relabels per round")
+    tr.add_argument("--dagger-steps", type=_positive, default=1000,
+                    help="optimiser steps after each round")
+    tr.add_argument("--seed", type=int, default=0, help="seed of weights and batches")
     tr.add_argument("--mixed-precision", choices=("no", "bf16", "auto"), default="no",
                     help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX, slower "
                          "without); auto: bf16 where the CPU has AMX-BF16")
@@ -195,14 +251,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="self-imitation: rounds of noisy rollouts, BC on the successes and "
                          "the BC data; ppo: PPO on a frozen encoder with a BC penalty")
     ft.add_argument("--pairs", type=_pairs, default=_pairs("all"),
-                    help="comma-separated TOP-on-BOTTOM pairs, or 'all' for the six")
+                    help="comma-separated TOP-on-BOTTOM pairs, or 'all' for the six "
+                         "(default: all)")
     ft.add_argument("--sets", type=_sets, default=("cubes",),
                     help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
     ft.add_argument("--num-envs", type=_positive, default=2, help="environment processes")
     ft.add_argument("--lr", type=float, default=None,
                     help="learning rate (default 1e-4 self-imitation, 3e-4 ppo)")
     ft.add_argument("--eval-episodes", type=_positive, default=2, help="per pair and set")
-    ft.add_argument("--seed", type=int, default=0)
+    ft.add_argument("--seed", type=int, default=0, help="seed of rollouts and updates")
     ft.add_argument("--resume", action="store_true", help="continue from RUN/last")
     si = ft.add_argument_group("self-imitation")
     si.add_argument("--rounds", type=_positive, default=3, help="rollout-then-train rounds")
@@ -325,8 +382,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             from de_distill.datasets.publish import publish
 
             card = publish(args.dataset, args.repo_id, dry_run=args.dry_run, private=args.private)
-            print(f"card: {card}" + (" (dry run: nothing uploaded)" if args.dry_run else
-                                     f"; pushed to {args.repo_id}"))
+            if args.dry_run:
+                print(f"{card}\ndry run: nothing written or uploaded; the card above would go "
+                      f"to {args.dataset / 'README.md'} and {args.repo_id} on the hub")
+            else:
+                print(f"card: {args.dataset / 'README.md'}; pushed to {args.repo_id}")
             return 0
         if args.command == "export":
             from de_distill.datasets.hdf5 import export_hdf5

@@ -22,10 +22,11 @@ from de_distill.datasets.features import (
     camera_key,
     recording_features,
 )
-from de_distill.datasets.recording import DatasetWriter, is_dataset
+from de_distill.datasets.recording import DatasetWriter, is_dataset, read_metadata
 from de_distill.datasets.staging import EpisodeMeta, Staging
 from de_distill.locking import writes_output
 from de_distill.parallel import make_pool
+from de_distill.resume import report_complete
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import check_object_set
@@ -80,6 +81,9 @@ class CollectConfig:
         StackTask.parse(self.task)
         make_teacher(self.teacher)  # unknown specs fail before any process starts
 
+
+FINISHED_SETTINGS = ("teacher", "sets", "task", "episodes", "seed", "successful_only")
+"""What a finished dataset must have been collected with for ``--resume`` to accept it."""
 
 _WORKER_ENVS: dict[tuple, RGBStackingEnv] = {}
 _WORKER_TEACHERS: dict[str, object] = {}
@@ -165,9 +169,17 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
     """Collect ``cfg.episodes`` episodes into a LeRobot dataset at ``cfg.out``."""
     cfg.validate()
     out = Path(cfg.out)
-    staging = Staging(staging_path(out)) if not is_dataset(out) else None
-    if staging is None:
-        raise FileExistsError(f"{out} already holds a finished dataset; choose a new --out")
+    if is_dataset(out):
+        if not cfg.resume:
+            raise FileExistsError(f"{out} already holds a finished dataset; choose a new --out "
+                                  "(--resume with the same flags checks that it is complete)")
+        made = read_metadata(out)
+        episodes = made.get("episodes", [])
+        report_complete(out, made | {"episodes": len(episodes)},
+                        {k: getattr(cfg, k) for k in FINISHED_SETTINGS},
+                        f"{len(episodes)} episodes, {sum(e['length'] for e in episodes)} frames")
+        return out
+    staging = Staging(staging_path(out))
     if any(staging.root.glob("attempt_*")) and not cfg.resume:
         raise FileExistsError(f"an interrupted collection is staged in {staging.root}; pass "
                               "--resume to continue it, or delete that directory")

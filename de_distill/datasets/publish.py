@@ -38,8 +38,8 @@ def describe(root: Path, ds, repo_id: str) -> str:
     meta = read_metadata(root)
     episodes = meta.get("episodes", [])
     source = meta.get("source") or meta
-    lines = ["Recorded with [de-distill](https://pypi.org/project/de-distill/) in a MuJoCo "
-             "simulation of the RGB-stacking benchmark.", ""]
+    lines = ["Recorded with de-distill in a MuJoCo simulation of the RGB-stacking benchmark.",
+             ""]
     if source.get("teacher"):
         lines.append(f"- **Teacher:** `{source['teacher']}`")
     if source.get("sets"):
@@ -66,8 +66,9 @@ def _token() -> str | None:
     return os.environ.get("HF_TOKEN") or get_token()
 
 
-def publish(root: Path, repo_id: str, *, dry_run: bool = False, private: bool = False) -> Path:
-    """Validate, write ``README.md`` (the dataset card), then upload unless ``dry_run``."""
+def publish(root: Path, repo_id: str, *, dry_run: bool = False, private: bool = False) -> str:
+    """Validate, write ``README.md`` (the dataset card) into the dataset and upload it; return
+    the card. A ``dry_run`` validates and builds the card but writes and uploads nothing."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot.datasets.utils import create_lerobot_dataset_card
 
@@ -92,15 +93,15 @@ def publish(root: Path, repo_id: str, *, dry_run: bool = False, private: bool = 
     card = create_lerobot_dataset_card(tags=["de-distill", "rgb-stacking"],
                                        dataset_info=ds.meta.info, license="apache-2.0",
                                        repo_id=repo_id, dataset_description=description)
+    if dry_run:
+        return str(card)
     tmp = root / "README.md.partial"
     tmp.write_text(str(card))
     tmp.replace(root / "README.md")
-    if dry_run:
-        return root / "README.md"
     try:
         LeRobotDataset(repo_id, root=root).push_to_hub(
             tags=["de-distill"], private=private, dataset_description=description)
     except Exception as exc:
         text = f"{type(exc).__name__}: {exc}".replace(token, "***")
         raise PublishError(f"upload to {repo_id} failed: {text.splitlines()[0]}") from None
-    return root / "README.md"
+    return str(card)

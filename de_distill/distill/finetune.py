@@ -33,6 +33,7 @@ from de_distill.distill.bc import (
 )
 from de_distill.distill.rl_env import PRIVILEGED_NAMES, make_vector_env
 from de_distill.locking import writes_output
+from de_distill.resume import report_complete
 from de_distill.sim.task import ALL_PAIRS
 
 
@@ -159,6 +160,11 @@ def finetune(cfg: FinetuneConfig, progress: bool = True) -> Path:
         ac.load_state_dict(load_file(source / "extra.safetensors"), strict=False)
         saved = load_optimizer(source, optimizer)
         step, best, history = saved["step"], saved["best"], saved["history"]
+        if step >= cfg.steps:
+            report_complete(run, json.loads((run / "finetune_config.json").read_text()),
+                            asdict(cfg), f"{step} env steps, best policy in {run / 'best'}",
+                            ignore=("resume", "threads"))
+            return run
     run.mkdir(parents=True, exist_ok=True)
     (run / "finetune_config.json").write_text(json.dumps(asdict(cfg), indent=1))
     tb = SummaryWriter(run / "tb")

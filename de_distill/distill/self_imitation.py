@@ -39,6 +39,7 @@ from de_distill.distill.bc import (
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.rl_env import cell_key, make_vector_env
 from de_distill.locking import writes_output
+from de_distill.resume import report_complete
 from de_distill.sim.seeds import self_imitation_seed
 from de_distill.sim.task import ALL_PAIRS
 
@@ -266,6 +267,11 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
     if cfg.resume:
         saved = load_optimizer(run / "last", optimizer)
         done, best, history = saved["round"], saved["best"], saved["history"]
+        if done >= cfg.rounds:
+            report_complete(run, json.loads((run / "self_imitation_config.json").read_text()),
+                            asdict(cfg), f"{done} rounds, best policy in {run / 'best'}",
+                            ignore=("resume", "threads"))
+            return run
     run.mkdir(parents=True, exist_ok=True)
     (run / "self_imitation_config.json").write_text(json.dumps(
         asdict(cfg) | {"bf16_autocast": bf16}, indent=1))

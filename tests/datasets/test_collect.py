@@ -80,7 +80,7 @@ def _staged(out: Path) -> int:
     return len(list(staging_path(out).glob("attempt_*.json")))
 
 
-def test_killed_collection_resumes_to_exactly_n_episodes(tmp_path):
+def test_killed_collection_resumes_to_exactly_n_episodes(tmp_path, capsys):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "de_distill.cli", "collect", "--episodes", "5", "--out", str(out),
            "--sets", "cubes,set2"]
@@ -99,6 +99,16 @@ def test_killed_collection_resumes_to_exactly_n_episodes(tmp_path):
                  "--resume"]) == 0
     ds = _load(out)
     assert ds.num_episodes == 5
+    capsys.readouterr()
+    assert main(["collect", "--episodes", "5", "--out", str(out), "--sets", "cubes,set2",
+                 "--resume"]) == 0  # resumed once more: complete, nothing to do
+    frames = sum(e["length"] for e in read_metadata(out)["episodes"])
+    assert f"{out} is complete (5 episodes, {frames} frames)" in capsys.readouterr().out
+    assert main(["collect", "--episodes", "6", "--out", str(out), "--sets", "cubes",
+                 "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "finished with other settings: sets ['cubes', 'set2'] (now ['cubes'])" in err
+    assert "episodes 5 (now 6)" in err and len(err.strip().splitlines()) == 1
     seeds = [e["seed"] for e in read_metadata(out)["episodes"]]
     assert seeds == [0, 1, 2, 3, 4]
     # Same as an uninterrupted run of the same seeds.

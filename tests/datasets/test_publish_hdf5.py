@@ -17,14 +17,20 @@ def dataset(tmp_path_factory):
                    progress=False)
 
 
-def test_publish_dry_run_writes_the_card(dataset, capsys):
+def test_publish_dry_run_prints_the_card_and_writes_nothing(dataset, capsys):
+    before = {p: p.stat().st_mtime_ns for p in dataset.rglob("*")}
     assert main(["publish", str(dataset), "--repo-id", "someone/rgb-stacking", "--dry-run"]) == 0
-    card = (dataset / "README.md").read_text()
+    assert {p: p.stat().st_mtime_ns for p in dataset.rglob("*")} == before
+    assert not (dataset / "README.md").exists()
+    out = capsys.readouterr().out
     episodes = read_metadata(dataset)["episodes"]
     rate = sum(e["success"] for e in episodes) / len(episodes)
-    assert "**Teacher:** `scripted`" in card and f"success rate {rate:.1%}" in card
-    assert 'LeRobotDataset("someone/rgb-stacking")' in card and "LeRobot" in card
-    assert "dry run" in capsys.readouterr().out
+    assert "**Teacher:** `scripted`" in out and f"success rate {rate:.1%}" in out
+    assert 'LeRobotDataset("someone/rgb-stacking")' in out
+    assert "pypi.org" not in out  # no page of ours there to link
+    assert out.strip().splitlines()[-1] == (
+        f"dry run: nothing written or uploaded; the card above would go to "
+        f"{dataset / 'README.md'} and someone/rgb-stacking on the hub")
 
 
 def test_publish_offline_fails_in_one_line_and_changes_nothing(dataset, capsys, monkeypatch,

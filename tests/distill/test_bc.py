@@ -55,7 +55,7 @@ def test_random_shift_moves_content_without_changing_it():
     assert random_shift(images, 0, torch.Generator()).equal(images)
 
 
-def test_bc_lowers_the_loss_and_resumes(views, tmp_path):
+def test_bc_lowers_the_loss_and_resumes(views, tmp_path, capsys):
     rgb, rendered = views
     run = tmp_path / "run"
     cfg = TrainConfig(dataset=str(rendered), out=str(run), steps=60, batch_size=32,
@@ -73,11 +73,16 @@ def test_bc_lowers_the_loss_and_resumes(views, tmp_path):
     cfg.steps, cfg.resume = 90, True
     train(cfg, progress=False)
     assert _history(run)["step"] == 90 and len(_history(run)["history"]) == 3
-    # Resuming a finished run changes nothing.
+    # Resuming a finished run changes nothing and says so; with other settings it is refused.
     saved = (run / "last" / "model.safetensors").read_bytes()
+    capsys.readouterr()
     train(cfg, progress=False)
+    assert f"{run} is complete (90 steps" in capsys.readouterr().out
     assert _history(run)["step"] == 90 and len(_history(run)["history"]) == 3
     assert (run / "last" / "model.safetensors").read_bytes() == saved
+    cfg.lr = 1e-2
+    with pytest.raises(ValueError, match=r"finished with other settings: lr 0.003 \(now 0.01\)"):
+        train(cfg, progress=False)
 
 
 def test_bf16_autocast_trains_with_float32_weights_and_bad_modes_are_refused(views, tmp_path):

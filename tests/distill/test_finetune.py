@@ -95,7 +95,8 @@ def _outputs(path, feat):
     return torch.cat([torch.tanh(velocity), logit], 1).detach()
 
 
-def test_finetune_runs_checkpoints_resumes_and_regulariser_holds_bc(bc_policy, tmp_path):
+def test_finetune_runs_checkpoints_resumes_and_regulariser_holds_bc(bc_policy, tmp_path,
+                                                                     capsys):
     base = dict(policy=str(bc_policy), pairs=("red-on-blue", "green-on-red"), num_envs=1,
                 rollout_steps=32, epochs=2, minibatches=2, max_steps=40, eval_every=64,
                 eval_episodes=1, critic_warmup=0, init_std=0.5)
@@ -123,6 +124,13 @@ def test_finetune_runs_checkpoints_resumes_and_regulariser_holds_bc(bc_policy, t
     state = json.loads((free / "last" / "train_state.json").read_text())
     assert [h["step"] for h in state["history"]] == [0, 64, 128]
     assert isinstance(load_policy(free / "best"), ExecutorPolicy)
+    # resumed once more: complete; with another setting: refused, naming it
+    capsys.readouterr()
+    finetune(FinetuneConfig(out=str(free), steps=128, bc_coef=0.0, resume=True, **base),
+             progress=False)
+    assert f"{free} is complete (128 env steps" in capsys.readouterr().out
+    with pytest.raises(ValueError, match=r"other settings: bc_coef 0.0 \(now 1.0\)"):
+        finetune(FinetuneConfig(out=str(free), steps=128, resume=True, **base), progress=False)
 
 
 @pytest.mark.parametrize("algo", ["ppo", "self-imitation"])

@@ -90,7 +90,7 @@ def _history(run):
     return json.loads((run / "last" / "train_state.json").read_text())["history"]
 
 
-def test_runs_checkpoints_and_resumes_reusing_a_collected_round(anchor, tmp_path):
+def test_runs_checkpoints_and_resumes_reusing_a_collected_round(anchor, tmp_path, capsys):
     run = self_imitate(_cfg(anchor, tmp_path / "run"), progress=False)
     history = _history(run)
     assert [h["round"] for h in history] == [0, 1]
@@ -110,6 +110,9 @@ def test_runs_checkpoints_and_resumes_reusing_a_collected_round(anchor, tmp_path
     assert [h["round"] for h in _history(run)] == [0, 1, 2]
     assert (run / "rounds" / "round_1.npz").stat().st_mtime_ns == stamp
     assert not (run / "rounds" / "round_2.npz").exists()
+    capsys.readouterr()
+    self_imitate(_cfg(anchor, run, rounds=2, resume=True), progress=False)
+    assert f"{run} is complete (2 rounds" in capsys.readouterr().out
 
 
 def test_the_kept_successes_are_imitated(anchor, tmp_path):

@@ -1,0 +1,32 @@
+"""Resuming a run that has already finished: with the same settings it reports itself
+complete and exits 0 (as ``make`` does); with other settings it is refused, naming them."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+
+def _as_json(value: Any) -> Any:
+    return json.loads(json.dumps(value, default=str))
+
+
+def differences(saved: Mapping[str, Any], mine: Mapping[str, Any],
+                ignore: Iterable[str] = ()) -> list[str]:
+    """``name saved (now mine)`` for every setting of ``mine`` that ``saved`` records otherwise."""
+    skip = set(ignore)
+    return [f"{key} {_as_json(saved.get(key))!r} (now {_as_json(value)!r})"
+            for key, value in mine.items()
+            if key not in skip and _as_json(saved.get(key)) != _as_json(value)]
+
+
+def report_complete(out: str | Path, saved: Mapping[str, Any], mine: Mapping[str, Any],
+                    summary: str, ignore: Iterable[str] = ()) -> None:
+    """Print that ``out`` is complete, or raise ValueError if it was made with other settings."""
+    diff = differences(saved, mine, ignore)
+    if diff:
+        raise ValueError(f"--resume: {out} was finished with other settings: {', '.join(diff)}; "
+                         "use the same flags, or a new --out")
+    print(f"{out} is complete ({summary}): nothing to do")
