@@ -5,14 +5,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import ray
 
 from de_distill.cli import main
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.datasets.recording import read_metadata
 from de_distill.eval.sweep import SweepConfig, run_sweep
-
-ray = pytest.importorskip("ray")
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -81,7 +81,13 @@ def load_policy(path: str | Path) -> ExecutorPolicy:
     if kind not in classes:
         raise ValueError(f"{root} holds a {kind!r} policy; use lerobot:{root} for LeRobot "
                          "policies")
-    return classes[kind].from_pretrained(root)
+    from safetensors import SafetensorError
+
+    try:
+        return classes[kind].from_pretrained(root)
+    except SafetensorError as exc:
+        raise ValueError(f"{root / 'model.safetensors'} is not a readable safetensors file "
+                         f"({exc}); restore the checkpoint or train it again") from None
 
 
 def load_checkpoint(target: str, **kwargs) -> StudentTeacher:

@@ -17,6 +17,17 @@ SELF_IMITATION_SEED = 70_000
 EVAL_SEED = 100_000
 """Sweeps (``de-distill eval``) by default."""
 
+SEED_RANGES: dict[str, range] = {
+    "collect": range(COLLECT_SEED, SELECTION_SEED),
+    "selection": range(SELECTION_SEED, DAGGER_SEED),
+    "dagger": range(DAGGER_SEED, DAGGER_SEED + 30 * 1000),
+    "finetune sweep": range(FINETUNE_SWEEP_SEED, FINETUNE_SELECTION_SEED),
+    "finetune selection": range(FINETUNE_SELECTION_SEED, SELF_IMITATION_SEED),
+    "self-imitation": range(SELF_IMITATION_SEED, SELF_IMITATION_SEED + 30 * 1000),
+    "eval": range(EVAL_SEED, 2**31),
+}
+"""The seeds each use may take (collection: up to 10,000 attempts from seed 0)."""
+
 
 def dagger_seed(round_index: int, rank: int = 0, processes: int = 1) -> int:
     """First seed of one process's DAgger round (room for 1000 episodes each, 30 in all)."""

@@ -33,10 +33,21 @@ def test_owlvit_end_to_end_on_a_tiny_model(tiny_model):
     assert views["front_left"].shape == (64, 64, 3) and views["front_left"][..., 2].any()
 
 
-def test_owlvit_threshold_one_finds_nothing(tiny_model):
-    segmenter = make_segmenter("owlvit", model=str(tiny_model), threshold=1.0)
-    masks = segmenter.segment({"cam": np.zeros((64, 64, 3), np.uint8)}, ["red"])
-    assert not masks["cam"].any()
+def test_owlvit_threshold_is_the_score_a_box_must_beat(tiny_model):
+    import torch
+
+    env = RGBStackingEnv(object_set="cubes")
+    obs, _ = env.reset(seed=0)
+    image = {"cam": obs["front_left"]}
+    segmenter = make_segmenter("owlvit", model=str(tiny_model))
+    inputs = segmenter.processor(text=[["a red object"]], images=[image["cam"]],
+                                 return_tensors="pt")
+    with torch.no_grad():  # the model's best score for the query, computed as a user would
+        best = float(torch.sigmoid(segmenter.model(**inputs).logits).max())
+    segmenter.threshold = best - 1e-4
+    assert segmenter.segment(image, ["red"])["cam"].any()
+    segmenter.threshold = best + 1e-4
+    assert not segmenter.segment(image, ["red"])["cam"].any()
 
 
 def test_owlvit_missing_weights_error(tmp_path):

@@ -68,11 +68,18 @@ def test_checkpoint_teacher_acts_on_every_pair(tmp_path):
     ExecutorPolicy(ExecutorConfig()).save_pretrained(tmp_path / "ckpt")
     teacher = make_teacher(f"checkpoint:{tmp_path / 'ckpt'}")
     assert isinstance(teacher, StudentTeacher) and teacher.name == "de_executor"
-    env = RGBStackingEnv(object_set="cubes")
+    env = RGBStackingEnv(object_set="cubes", max_steps=20)
     teacher.bind(env)
+    first = {}
     for pair in ("red-on-blue", "green-on-red"):
-        result = run_episode(env, teacher, seed=0, task=StackTask.parse(pair))
-        assert 0 < result.steps <= 400
+        task = StackTask.parse(pair)
+        obs, _ = env.reset(seed=0, options={"task": task})
+        teacher.reset(task)
+        first[pair] = teacher.act(obs)
+        # an untrained executor cannot stack in 20 steps: the episode runs to its limit
+        assert run_episode(env, teacher, seed=0, task=task).steps == 20
+    # the same scene through the dispatcher for another pair: other masks, another action
+    assert not np.allclose(first["red-on-blue"], first["green-on-red"])
     obs, _ = env.reset(seed=0, options={"task": "green-on-red"})
     teacher.reset(StackTask("green", "red"))
     views = teacher.inputs(obs)

@@ -42,12 +42,26 @@ def act_dir(tmp_path_factory):
     return out
 
 
+def _actions(env, teacher, steps: int) -> np.ndarray:
+    obs, _ = env.reset(seed=0)
+    teacher.reset(StackTask())
+    actions = []
+    for _ in range(steps):
+        actions.append(teacher.act(obs))
+        obs, *_ = env.step(actions[-1])
+    return np.array(actions)
+
+
 def test_lerobot_policy_directory_as_teacher(act_dir):
     teacher = make_teacher(f"lerobot:{act_dir}")
     assert teacher.name == "lerobot:act"
     env = RGBStackingEnv(object_set="cubes")
-    result = run_episode(env, teacher, seed=0, task=StackTask())
-    assert result.steps > 0
+    # 6 steps: one and a half of ACT's 4-action chunks, so a queue left over from the first
+    # episode would change the second one's start unless reset() clears it
+    first, second = _actions(env, teacher, 6), _actions(env, teacher, 6)
+    assert first.shape == (6, 5) and np.isfinite(first).all()
+    np.testing.assert_array_equal(first, second)
+    assert len({tuple(a) for a in first}) > 1  # it acts on what it sees, not a constant
     obs, _ = env.reset(seed=1)
     a = make_teacher(f"lerobot:{act_dir}")
     b = make_teacher(f"lerobot:{act_dir}")
