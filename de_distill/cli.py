@@ -229,6 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--eval-every", type=int, default=1000, help="steps between rollouts")
     tr.add_argument("--eval-episodes", type=_positive, default=10, help="episodes per set")
     tr.add_argument("--eval-sets", type=_sets, default=(), help="sets to evaluate on")
+    tr.add_argument("--eval-max-steps", type=_positive, default=400,
+                    help="episode length of the closed-loop checks")
     tr.add_argument("--dagger-rounds", type=int, default=0, help="DAgger rounds after BC")
     tr.add_argument("--dagger-episodes", type=_positive, default=10,
                     help="student episodes the teacher relabels per round")
@@ -347,7 +349,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 dataset=str(args.dataset), out=str(args.out), arch=args.arch, steps=args.steps,
                 batch_size=args.batch_size, lr=args.lr, eval_every=args.eval_every,
                 eval_episodes=args.eval_episodes, eval_sets=args.eval_sets,
-                dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
+                eval_max_steps=args.eval_max_steps, dagger_rounds=args.dagger_rounds,
+                dagger_episodes=args.dagger_episodes,
                 dagger_steps=args.dagger_steps, seed=args.seed,
                 mixed_precision=args.mixed_precision, init_from=args.init_from,
                 resume=args.resume))

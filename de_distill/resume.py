@@ -15,11 +15,12 @@ def _as_json(value: Any) -> Any:
 
 def differences(saved: Mapping[str, Any], mine: Mapping[str, Any],
                 ignore: Iterable[str] = ()) -> list[str]:
-    """``name saved (now mine)`` for every setting of ``mine`` that ``saved`` records otherwise."""
-    skip = set(ignore)
-    return [f"{key} {_as_json(saved.get(key))!r} (now {_as_json(value)!r})"
+    """``name saved (now mine)`` for every setting of ``mine`` that ``saved`` records otherwise
+    (a setting ``saved`` lacks came after the run was made: it counts as the same)."""
+    skip = set(ignore) | {key for key in mine if key not in saved}  # newer than the run
+    return [f"{key} {_as_json(saved[key])!r} (now {_as_json(value)!r})"
             for key, value in mine.items()
-            if key not in skip and _as_json(saved.get(key)) != _as_json(value)]
+            if key not in skip and _as_json(saved[key]) != _as_json(value)]
 
 
 def report_complete(out: str | Path, saved: Mapping[str, Any], mine: Mapping[str, Any],

@@ -70,7 +70,8 @@ def test_killed_render_reruns_to_the_uninterrupted_result(source, views, tmp_pat
 def test_killed_training_resumes_from_its_last_checkpoint(views, tmp_path):
     run = tmp_path / "run"
     args = ["train", "--dataset", str(views), "--out", str(run), "--steps", "60",
-            "--eval-every", "20", "--eval-episodes", "1", "--eval-sets", "cubes",
+            "--eval-every", "20", "--eval-episodes", "1", "--eval-max-steps", "30",
+            "--eval-sets", "cubes",
             "--batch-size", "16"]
     _kill_when(args, lambda: (run / "last" / "train_state.json").exists())
     load_policy(run / "last")  # the checkpoint left behind is whole

@@ -22,7 +22,7 @@ from safetensors import SafetensorError
 import de_distill
 from de_distill.datasets.staging import Staging
 from de_distill.distill import ExecutorConfig, ExecutorPolicy
-from de_distill.distill.bc import load_optimizer
+from de_distill.distill.checkpoints import load_optimizer
 from de_distill.distill.policy_teacher import load_policy
 from de_distill.teachers import make_teacher
 

@@ -9,7 +9,6 @@ DAgger rounds let the student act while the scripted expert labels the states it
 from __future__ import annotations
 
 import json
-import shutil
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -17,15 +16,16 @@ from pathlib import Path
 import numpy as np
 import torch
 from accelerate import Accelerator
-from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
 from de_distill.datasets.features import ACTION, STATE, camera_key
 from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.datasets.recording import read_metadata
 from de_distill.datasets.staging import write_npz
+from de_distill.distill.checkpoints import load_optimizer, save_checkpoint
 from de_distill.distill.configuration_executor import ExecutorConfig
 from de_distill.distill.configuration_monolithic import MonolithicConfig
+from de_distill.distill.evaluation import evaluate
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.modeling_monolithic import MonolithicPolicy
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, StudentTeacher, load_policy
@@ -33,10 +33,9 @@ from de_distill.locking import writes_output
 from de_distill.resume import report_complete
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
-from de_distill.sim.seeds import FINETUNE_SELECTION_SEED, SELECTION_SEED, dagger_seed
+from de_distill.sim.seeds import dagger_seed
 from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
-from de_distill.teachers.rollout import run_episode
 
 ARCHS = {"executor": (ExecutorConfig, ExecutorPolicy), "monolithic": (MonolithicConfig,
                                                                      MonolithicPolicy)}
@@ -90,6 +89,8 @@ class TrainConfig:
     """Episodes per evaluation set."""
     eval_sets: tuple[str, ...] = ()
     """Object sets to evaluate on (default: the dataset's)."""
+    eval_max_steps: int = 400
+    """Episode length of the closed-loop checks (the benchmark's 400; shorter in tests)."""
     backend: str = ""
     """Dispatcher backend the executor uses in the simulator (default: the dataset's)."""
     dagger_rounds: int = 0
@@ -164,36 +165,6 @@ def frame_batch(cache: FrameCache, idx: torch.Tensor, cameras, shift: int, gen) 
     return batch | {STATE: cache.state[idx], ACTION: cache.action[idx]}
 
 
-def evaluate(policy: ExecutorPolicy, sets: tuple[str, ...], task: StackTask, episodes: int,
-             seed: int = SELECTION_SEED) -> dict[str, float]:
-    """Closed-loop success rate per set (seeds disjoint from collection seeds)."""
-    rates, threads = {}, torch.get_num_threads()
-    torch.set_num_threads(1)  # batch-1 inference: more threads only contend with rendering
-    for object_set in sets:
-        env = RGBStackingEnv(object_set=object_set)
-        student = StudentTeacher(policy)
-        student.bind(env)
-        wins = sum(run_episode(env, student, seed=seed + i, task=task).success
-                   for i in range(episodes))
-        rates[object_set] = wins / episodes
-        env.close()
-    torch.set_num_threads(threads)
-    return rates
-
-
-def evaluate_pairs(policy: ExecutorPolicy, pairs: tuple[str, ...], sets: tuple[str, ...],
-                   episodes: int,
-                   seed: int = FINETUNE_SELECTION_SEED) -> dict[str, dict[str, float]]:
-    """Fine-tuning's closed-loop checks: success per pair and set."""
-    return {pair: evaluate(policy, sets, StackTask.parse(pair), episodes, seed=seed)
-            for pair in pairs}
-
-
-def mean_success(rates: dict[str, dict[str, float]]) -> float:
-    """The mean of :func:`evaluate_pairs`' rates over every pair and set."""
-    return float(np.mean([r for per in rates.values() for r in per.values()]))
-
-
 def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...],
                  task: StackTask, episodes: int,
                  seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
@@ -219,80 +190,6 @@ def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...
         wins += info["success"]
         env.close()
     return np.stack(images), np.stack(states), np.stack(actions), wins / episodes
-
-
-def save_checkpoint(path: Path, policy: ExecutorPolicy, optimizer=None,
-                    state: dict | None = None,
-                    extra: dict[str, torch.Tensor] | None = None) -> None:
-    """Write a checkpoint directory atomically (beside it, then rename).
-
-    The policy in LeRobot's format; with ``optimizer``, its state (safetensors) and ``state``
-    (JSON) for resuming; ``extra`` tensors (e.g. an RL critic) in ``extra.safetensors``.
-    """
-    tmp = path.with_name(path.name + ".partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    policy.save_pretrained(tmp)
-    if extra:
-        save_file({k: v.detach().contiguous() for k, v in extra.items()},
-                  tmp / "extra.safetensors")
-    if optimizer is not None:
-        tensors, meta = {}, {"param_groups": optimizer.state_dict()["param_groups"]}
-        for pid, values in optimizer.state_dict()["state"].items():
-            for key, value in values.items():
-                tensors[f"{pid}.{key}"] = torch.as_tensor(value).clone()
-        save_file(tensors, tmp / "optimizer.safetensors")
-        (tmp / "train_state.json").write_text(json.dumps(meta | (state or {})))
-    check_checkpoint(tmp, policy, optimizer is not None)
-    old = path.with_name(path.name + ".old")
-    if path.exists():
-        path.replace(old)
-    tmp.replace(path)
-    shutil.rmtree(old, ignore_errors=True)
-
-
-def check_checkpoint(path: Path, policy: ExecutorPolicy, resumable: bool) -> None:
-    """Refuse to publish a checkpoint directory that does not load back to ``policy``'s
-    weights (and, if ``resumable``, whose optimizer state and training state do not read)."""
-    try:
-        loaded = load_policy(path).state_dict()
-        if resumable:
-            load_file(path / "optimizer.safetensors")
-            json.loads((path / "train_state.json").read_text())
-    except Exception as exc:  # whatever broke the files: the checkpoint is not kept
-        raise RuntimeError(f"checkpoint {path} does not load back ({exc}); the previous "
-                           "checkpoint was kept: run again with --resume") from None
-    mine = policy.state_dict()
-    if loaded.keys() != mine.keys() or not all(
-            torch.equal(loaded[k], mine[k].detach().cpu()) for k in mine):
-        raise RuntimeError(f"checkpoint {path} loads back with other weights; the previous "
-                           "checkpoint was kept: run again with --resume")
-
-
-def load_optimizer(path: Path, optimizer) -> dict:
-    """Restore ``optimizer`` from a checkpoint; returns the saved training state."""
-    meta = json.loads((path / "train_state.json").read_text())
-    tensors = load_file(path / "optimizer.safetensors")
-    state: dict = {}
-    for name, value in tensors.items():
-        pid, key = name.split(".", 1)
-        state.setdefault(int(pid), {})[key] = value
-    optimizer.load_state_dict({"state": state, "param_groups": meta.pop("param_groups")})
-    return meta
-
-
-def load_run_executor(policy: str, run: Path, resume: bool) -> ExecutorPolicy:
-    """The executor a fine-tuning run starts from: ``policy``, or ``run/last`` to resume;
-    refuses a run that exists without ``resume``, a resume with nothing to resume, and a
-    monolithic policy."""
-    if (run / "last").exists() and not resume:
-        raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
-    if resume and not (run / "last").exists():
-        raise FileNotFoundError(f"nothing to resume in {run}: no {run / 'last'}")
-    executor = load_policy(run / "last" if resume else policy)
-    if not isinstance(executor, ExecutorPolicy) or executor.config.representation == "rgb":
-        raise ValueError(f"{policy} is a monolithic policy; fine-tuning needs a D/E "
-                         "executor (de-distill train --arch executor)")
-    return executor
 
 
 def _initial_policy(path: Path, expected: ExecutorConfig) -> ExecutorPolicy:
@@ -394,7 +291,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         if not is_main:
             accelerator.wait_for_everyone()
             return
-        rates = evaluate(policy, sets, task, cfg.eval_episodes)
+        rates = evaluate(policy, sets, task, cfg.eval_episodes, max_steps=cfg.eval_max_steps)
         score = float(np.mean(list(rates.values())))
         history.append({"step": step, "success": rates, "mean": score})
         for name, rate in rates.items():

@@ -24,13 +24,8 @@ from torchrl.objectives.value.functional import generalized_advantage_estimate
 from tqdm import tqdm
 
 from de_distill.distill.actor_critic import ActorCritic
-from de_distill.distill.bc import (
-    evaluate_pairs,
-    load_optimizer,
-    load_run_executor,
-    mean_success,
-    save_checkpoint,
-)
+from de_distill.distill.checkpoints import load_optimizer, load_run_executor, save_checkpoint
+from de_distill.distill.evaluation import evaluate_pairs, mean_success
 from de_distill.distill.rl_env import PRIVILEGED_NAMES, make_vector_env
 from de_distill.locking import writes_output
 from de_distill.resume import report_complete
@@ -86,7 +81,7 @@ class FinetuneConfig:
     critic_warmup: int = 2
     """First updates that train only the critic (the actor waits for useful advantages)."""
     max_steps: int = 400
-    """Episode length."""
+    """Episode length, of rollouts and closed-loop checks alike."""
     eval_every: int = 20_000
     """Environment steps between evaluations (and checkpoints): the policy acting as it is
     saved, greedy velocities and its own grip rule (``grip_sampling``)."""
@@ -183,7 +178,7 @@ def finetune(cfg: FinetuneConfig, progress: bool = True) -> Path:
     def evaluate_and_checkpoint() -> None:
         nonlocal best
         rates = evaluate_pairs(ac.policy, cfg.pairs, cfg.eval_sets or cfg.sets,
-                               cfg.eval_episodes)
+                               cfg.eval_episodes, max_steps=cfg.max_steps)
         score = mean_success(rates)
         history.append({"step": step, "success": rates, "mean": score})
         tb.add_scalar("eval/success", score, step)

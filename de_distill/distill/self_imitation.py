@@ -26,16 +26,9 @@ from tqdm import tqdm
 from de_distill.datasets.features import camera_key
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.staging import write_npz
-from de_distill.distill.bc import (
-    FrameCache,
-    autocast_bf16,
-    evaluate_pairs,
-    frame_batch,
-    load_optimizer,
-    load_run_executor,
-    mean_success,
-    save_checkpoint,
-)
+from de_distill.distill.bc import FrameCache, autocast_bf16, frame_batch
+from de_distill.distill.checkpoints import load_optimizer, load_run_executor, save_checkpoint
+from de_distill.distill.evaluation import evaluate_pairs, mean_success
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.rl_env import cell_key, make_vector_env
 from de_distill.locking import writes_output
@@ -88,7 +81,7 @@ class SelfImitationConfig:
     num_envs: int = 2
     """Environment processes (one per core)."""
     max_steps: int = 400
-    """Episode length."""
+    """Episode length, of rollouts and closed-loop checks alike."""
     eval_episodes: int = 2
     """Episodes per pair and evaluation set after each round (``FINETUNE_SELECTION_SEED``+)."""
     eval_sets: tuple[str, ...] = ()
@@ -281,7 +274,8 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
     def evaluate_and_checkpoint() -> None:
         nonlocal best
         policy.eval()
-        rates = evaluate_pairs(policy, cfg.pairs, sets, cfg.eval_episodes)
+        rates = evaluate_pairs(policy, cfg.pairs, sets, cfg.eval_episodes,
+                               max_steps=cfg.max_steps)
         score = mean_success(rates)
         history.append({"round": done, "success": rates, "mean": score} | rollout)
         tb.add_scalar("eval/success", score, done)

@@ -59,7 +59,7 @@ def test_bc_lowers_the_loss_and_resumes(views, tmp_path, capsys):
     rgb, rendered = views
     run = tmp_path / "run"
     cfg = TrainConfig(dataset=str(rendered), out=str(run), steps=60, batch_size=32,
-                      eval_every=30, eval_episodes=1, lr=3e-3)
+                      eval_every=30, eval_episodes=1, eval_max_steps=30, lr=3e-3)
     train(cfg, progress=False)
     first = _history(run)
     assert first["step"] == 60 and len(first["history"]) == 2
@@ -89,7 +89,8 @@ def test_bf16_autocast_trains_with_float32_weights_and_bad_modes_are_refused(vie
     rgb, rendered = views
     run = tmp_path / "bf16"
     train(TrainConfig(dataset=str(rendered), out=str(run), steps=60, batch_size=32,
-                      eval_every=0, eval_episodes=1, lr=3e-3, mixed_precision="bf16"),
+                      eval_every=0, eval_episodes=1, eval_max_steps=30, lr=3e-3,
+                      mixed_precision="bf16"),
           progress=False)
     policy = load_policy(run / "last")
     assert all(p.dtype == torch.float32 for p in policy.parameters())
@@ -116,13 +117,13 @@ def test_init_from_starts_at_the_checkpoint_and_refuses_a_mismatch(views, tmp_pa
     rgb, rendered = views
     first = tmp_path / "first"
     train(TrainConfig(dataset=str(rendered), out=str(first), steps=40, batch_size=32,
-                      eval_every=0, eval_episodes=1, lr=3e-3), progress=False)
+                      eval_every=0, eval_episodes=1, eval_max_steps=30, lr=3e-3), progress=False)
     start = load_policy(first / "last")
     # lr 0: the continued run's weights stay exactly those it started from (a fresh network
     # from the same seed would differ), and so its loss is the trained one.
     again = tmp_path / "again"
     train(TrainConfig(dataset=str(rendered), out=str(again), steps=1, batch_size=8,
-                      eval_every=0, eval_episodes=1, lr=0.0, seed=5,
+                      eval_every=0, eval_episodes=1, eval_max_steps=30, lr=0.0, seed=5,
                       init_from=str(first / "last")), progress=False)
     continued = load_policy(again / "last")
     for name, value in start.state_dict().items():
@@ -142,7 +143,7 @@ def test_init_from_starts_at_the_checkpoint_and_refuses_a_mismatch(views, tmp_pa
     # ...and accepted for a monolithic student on RGB, which then acts with its weights.
     mono = tmp_path / "mono"
     train(TrainConfig(dataset=str(rgb), out=str(mono), arch="monolithic", steps=1,
-                      batch_size=8, eval_every=0, eval_episodes=1, lr=0.0,
+                      batch_size=8, eval_every=0, eval_episodes=1, eval_max_steps=30, lr=0.0,
                       init_from="pretrained"), progress=False)
     shipped, copied = load_policy(PRETRAINED_DIR), load_policy(mono / "last")
     assert all(torch.equal(copied.state_dict()[k], v) for k, v in shipped.state_dict().items())
@@ -152,7 +153,8 @@ def test_dagger_grows_the_dataset(views, tmp_path):
     rgb, rendered = views
     run = tmp_path / "dagger"
     train(TrainConfig(dataset=str(rendered), out=str(run), steps=20, batch_size=16,
-                      eval_every=0, eval_episodes=1, dagger_rounds=1, dagger_episodes=1,
+                      eval_every=0, eval_episodes=1, eval_max_steps=30, dagger_rounds=1,
+                      dagger_episodes=1,
                       dagger_steps=10), progress=False)
     events = {}
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -171,7 +173,8 @@ def test_dagger_grows_the_dataset(views, tmp_path):
     with np.load(round0) as saved:
         assert len(saved["action"]) == events["dagger/frames"][0] - total
     train(TrainConfig(dataset=str(rendered), out=str(run), steps=20, batch_size=16,
-                      eval_every=0, eval_episodes=1, dagger_rounds=2, dagger_episodes=1,
+                      eval_every=0, eval_episodes=1, eval_max_steps=30, dagger_rounds=2,
+                      dagger_episodes=1,
                       dagger_steps=10, resume=True), progress=False)
     assert round0.read_bytes() == kept and (run / "dagger" / "round_1_rank0.npz").is_file()
     assert _history(run)["step"] == 40

@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from de_distill.distill import ExecutorConfig, ExecutorPolicy
-from de_distill.distill.bc import save_checkpoint
+from de_distill.distill.checkpoints import save_checkpoint
 from de_distill.distill.policy_teacher import load_policy
 
 

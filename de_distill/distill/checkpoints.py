@@ -1,0 +1,88 @@
+"""Checkpoint and optimiser I/O: LeRobot-format policy directories written atomically and
+checked before they are published, optimiser state in safetensors, run start-up checks."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from de_distill.distill.modeling_executor import ExecutorPolicy
+from de_distill.distill.policy_teacher import load_policy
+
+
+def save_checkpoint(path: Path, policy: ExecutorPolicy, optimizer=None,
+                    state: dict | None = None,
+                    extra: dict[str, torch.Tensor] | None = None) -> None:
+    """Write a checkpoint directory atomically (beside it, then rename).
+
+    The policy in LeRobot's format; with ``optimizer``, its state (safetensors) and ``state``
+    (JSON) for resuming; ``extra`` tensors (e.g. an RL critic) in ``extra.safetensors``.
+    """
+    tmp = path.with_name(path.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    policy.save_pretrained(tmp)
+    if extra:
+        save_file({k: v.detach().contiguous() for k, v in extra.items()},
+                  tmp / "extra.safetensors")
+    if optimizer is not None:
+        tensors, meta = {}, {"param_groups": optimizer.state_dict()["param_groups"]}
+        for pid, values in optimizer.state_dict()["state"].items():
+            for key, value in values.items():
+                tensors[f"{pid}.{key}"] = torch.as_tensor(value).clone()
+        save_file(tensors, tmp / "optimizer.safetensors")
+        (tmp / "train_state.json").write_text(json.dumps(meta | (state or {})))
+    check_checkpoint(tmp, policy, optimizer is not None)
+    old = path.with_name(path.name + ".old")
+    if path.exists():
+        path.replace(old)
+    tmp.replace(path)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def check_checkpoint(path: Path, policy: ExecutorPolicy, resumable: bool) -> None:
+    """Refuse to publish a checkpoint directory that does not load back to ``policy``'s
+    weights (and, if ``resumable``, whose optimizer state and training state do not read)."""
+    try:
+        loaded = load_policy(path).state_dict()
+        if resumable:
+            load_file(path / "optimizer.safetensors")
+            json.loads((path / "train_state.json").read_text())
+    except Exception as exc:  # whatever broke the files: the checkpoint is not kept
+        raise RuntimeError(f"checkpoint {path} does not load back ({exc}); the previous "
+                           "checkpoint was kept: run again with --resume") from None
+    mine = policy.state_dict()
+    if loaded.keys() != mine.keys() or not all(
+            torch.equal(loaded[k], mine[k].detach().cpu()) for k in mine):
+        raise RuntimeError(f"checkpoint {path} loads back with other weights; the previous "
+                           "checkpoint was kept: run again with --resume")
+
+
+def load_optimizer(path: Path, optimizer) -> dict:
+    """Restore ``optimizer`` from a checkpoint; returns the saved training state."""
+    meta = json.loads((path / "train_state.json").read_text())
+    tensors = load_file(path / "optimizer.safetensors")
+    state: dict = {}
+    for name, value in tensors.items():
+        pid, key = name.split(".", 1)
+        state.setdefault(int(pid), {})[key] = value
+    optimizer.load_state_dict({"state": state, "param_groups": meta.pop("param_groups")})
+    return meta
+
+
+def load_run_executor(policy: str, run: Path, resume: bool) -> ExecutorPolicy:
+    """The executor a fine-tuning run starts from: ``policy``, or ``run/last`` to resume;
+    refuses a run that exists without ``resume``, a resume with nothing to resume, and a
+    monolithic policy."""
+    if (run / "last").exists() and not resume:
+        raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
+    if resume and not (run / "last").exists():
+        raise FileNotFoundError(f"nothing to resume in {run}: no {run / 'last'}")
+    executor = load_policy(run / "last" if resume else policy)
+    if not isinstance(executor, ExecutorPolicy) or executor.config.representation == "rgb":
+        raise ValueError(f"{policy} is a monolithic policy; fine-tuning needs a D/E "
+                         "executor (de-distill train --arch executor)")
+    return executor

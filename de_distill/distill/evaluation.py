@@ -1,0 +1,46 @@
+"""Closed-loop checks during training and fine-tuning: a policy's success rate per set (and
+pair) over episodes whose seeds no collection uses."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from de_distill.distill.modeling_executor import ExecutorPolicy
+from de_distill.distill.policy_teacher import StudentTeacher
+from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.seeds import FINETUNE_SELECTION_SEED, SELECTION_SEED
+from de_distill.sim.task import StackTask
+from de_distill.teachers.rollout import run_episode
+
+
+def evaluate(policy: ExecutorPolicy, sets: tuple[str, ...], task: StackTask, episodes: int,
+             seed: int = SELECTION_SEED, max_steps: int = 400) -> dict[str, float]:
+    """Closed-loop success rate per set, episodes of at most ``max_steps`` (seeds disjoint
+    from collection seeds)."""
+    rates, threads = {}, torch.get_num_threads()
+    torch.set_num_threads(1)  # batch-1 inference: more threads only contend with rendering
+    for object_set in sets:
+        env = RGBStackingEnv(object_set=object_set, max_steps=max_steps)
+        student = StudentTeacher(policy)
+        student.bind(env)
+        wins = sum(run_episode(env, student, seed=seed + i, task=task).success
+                   for i in range(episodes))
+        rates[object_set] = wins / episodes
+        env.close()
+    torch.set_num_threads(threads)
+    return rates
+
+
+def evaluate_pairs(policy: ExecutorPolicy, pairs: tuple[str, ...], sets: tuple[str, ...],
+                   episodes: int, seed: int = FINETUNE_SELECTION_SEED,
+                   max_steps: int = 400) -> dict[str, dict[str, float]]:
+    """Fine-tuning's closed-loop checks: success per pair and set."""
+    return {pair: evaluate(policy, sets, StackTask.parse(pair), episodes, seed=seed,
+                           max_steps=max_steps)
+            for pair in pairs}
+
+
+def mean_success(rates: dict[str, dict[str, float]]) -> float:
+    """The mean of :func:`evaluate_pairs`' rates over every pair and set."""
+    return float(np.mean([r for per in rates.values() for r in per.values()]))
