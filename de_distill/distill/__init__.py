@@ -5,8 +5,10 @@ from de_distill.distill.configuration_monolithic import MonolithicConfig
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.modeling_monolithic import MonolithicPolicy
 
-POLICY_CLASSES = {"executor": ExecutorPolicy, "monolithic": MonolithicPolicy}
-"""Student architectures by ``--arch`` name."""
+ARCHITECTURES = {"executor": (ExecutorConfig, ExecutorPolicy),
+                 "monolithic": (MonolithicConfig, MonolithicPolicy)}
+"""The student architectures, config and policy class, by ``--arch`` name (the policies'
+LeRobot type is their ``name``: ``de_executor``, ``de_monolithic``)."""
 
-__all__ = ["POLICY_CLASSES", "ExecutorConfig", "ExecutorPolicy", "MonolithicConfig",
+__all__ = ["ARCHITECTURES", "ExecutorConfig", "ExecutorPolicy", "MonolithicConfig",
            "MonolithicPolicy"]

@@ -22,12 +22,11 @@ from de_distill.datasets.features import ACTION, STATE, camera_key
 from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.datasets.recording import read_metadata
 from de_distill.datasets.staging import write_npz
+from de_distill.distill import ARCHITECTURES
 from de_distill.distill.checkpoints import load_optimizer, save_checkpoint
 from de_distill.distill.configuration_executor import ExecutorConfig
-from de_distill.distill.configuration_monolithic import MonolithicConfig
 from de_distill.distill.evaluation import evaluate
 from de_distill.distill.modeling_executor import ExecutorPolicy
-from de_distill.distill.modeling_monolithic import MonolithicPolicy
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, StudentTeacher, load_policy
 from de_distill.locking import writes_output
 from de_distill.resume import report_complete
@@ -37,8 +36,6 @@ from de_distill.sim.seeds import dagger_seed
 from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
 
-ARCHS = {"executor": (ExecutorConfig, ExecutorPolicy), "monolithic": (MonolithicConfig,
-                                                                     MonolithicPolicy)}
 MIXED_PRECISION = ("no", "bf16", "auto")
 """Values of ``TrainConfig.mixed_precision``."""
 
@@ -217,8 +214,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     """Run behaviour cloning; returns the run directory (best policy in ``best/``)."""
     from torch.utils.tensorboard import SummaryWriter
 
-    if cfg.arch not in ARCHS:
-        raise ValueError(f"unknown --arch {cfg.arch!r}; choose from {', '.join(ARCHS)}")
+    if cfg.arch not in ARCHITECTURES:
+        raise ValueError(f"unknown --arch {cfg.arch!r}; choose from {', '.join(ARCHITECTURES)}")
     bf16 = autocast_bf16(cfg.mixed_precision)
     torch.set_num_threads(cfg.threads)
     run = Path(cfg.out)
@@ -234,7 +231,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         raise ValueError(f"--arch {cfg.arch} needs {needs}; {cfg.dataset} holds "
                          f"{representation!r} images")
     sets = cfg.eval_sets or tuple(source.get("sets", ("cubes",)))
-    config_cls, policy_cls = ARCHS[cfg.arch]
+    config_cls, policy_cls = ARCHITECTURES[cfg.arch]
     cameras = tuple(c for c in CAMERA_NAMES if camera_key(c) in dataset.meta.features)
     size = int(dataset.meta.features[camera_key(cameras[0])]["shape"][0])
     policy_cfg = config_cls(cameras=cameras, image_size=size, channels=tuple(cfg.channels),

@@ -9,7 +9,6 @@ import torch
 
 from de_distill.dispatcher import Dispatcher, make_segmenter
 from de_distill.distill.modeling_executor import ExecutorPolicy
-from de_distill.distill.modeling_monolithic import MonolithicPolicy
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.task import StackTask
 from de_distill.teachers.base import Teacher
@@ -77,7 +76,9 @@ def load_policy(path: str | Path) -> ExecutorPolicy:
         raise ValueError(f"{root} is not a de-distill checkpoint (config.json and "
                          "model.safetensors); give a RUN/best or RUN/last directory")
     kind = PreTrainedConfig.from_pretrained(root).type
-    classes = {"de_executor": ExecutorPolicy, "de_monolithic": MonolithicPolicy}
+    from de_distill.distill import ARCHITECTURES
+
+    classes = {policy.name: policy for _, policy in ARCHITECTURES.values()}
     if kind not in classes:
         raise ValueError(f"{root} holds a {kind!r} policy; use lerobot:{root} for LeRobot "
                          "policies")

@@ -50,10 +50,25 @@ def register_teacher(name: str) -> Callable[[Callable[..., Teacher]], Callable[.
     return decorate
 
 
+BUILT_IN: dict[str, str] = {
+    "pretrained": "de_distill.distill.policy_teacher:pretrained_teacher",
+    "checkpoint": "de_distill.distill.policy_teacher:load_checkpoint",
+}
+"""This package's own policy teachers (``pretrained``, ``checkpoint:PATH``), imported when
+named: they live with the students, which this module must not import."""
+
+
+def _built_in(name: str) -> Callable[..., Teacher] | None:
+    if name not in BUILT_IN:
+        return None
+    module, _, attr = BUILT_IN[name].partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
 ENTRY_POINT_GROUP = "de_distill.teachers"
 """Python entry-point group under which packages can publish teacher factories."""
 LOADER_GROUP = "de_distill.teacher_loaders"
-"""Entry-point group of ``PREFIX:PATH`` teacher loaders (this package's ``checkpoint``)."""
+"""Entry-point group of other packages' ``PREFIX:PATH`` teacher loaders."""
 
 
 def _entry_point(group: str, name: str):
@@ -84,7 +99,8 @@ def _load_plugin(target: str) -> Callable[..., Teacher]:
 def make_teacher(spec: str, **kwargs: Any) -> Teacher:
     """Build a teacher: a registered name, ``lerobot:PATH`` or ``plugin:MODULE:FACTORY``."""
     kind, sep, target = spec.partition(":")
-    loader = LOADERS.get(kind) or (_entry_point(LOADER_GROUP, kind) if sep else None)
+    loader = (LOADERS.get(kind) or _built_in(kind) or _entry_point(LOADER_GROUP, kind)
+              if sep else None)
     if sep and loader is not None:
         return loader(target, **kwargs)
     if sep and kind == "plugin":
@@ -94,9 +110,11 @@ def make_teacher(spec: str, **kwargs: Any) -> Teacher:
             raise ValueError(f"plug-in teacher {target!r} returned {type(teacher).__name__}, "
                              f"which lacks {', '.join(missing)}()")
         return teacher
-    factory = TEACHERS.get(spec) or _entry_point(ENTRY_POINT_GROUP, spec)
-    if factory is None:
-        names = sorted({*TEACHERS, *(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))})
+    factory = TEACHERS.get(spec) or (spec != "checkpoint" and _built_in(spec)) or \
+        _entry_point(ENTRY_POINT_GROUP, spec)
+    if not factory:
+        names = sorted({*TEACHERS, "pretrained",
+                        *(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))})
         raise ValueError(f"unknown teacher {spec!r}; choose from {', '.join(names)}, "
                          "lerobot:PATH, checkpoint:PATH, plugin:MODULE:FACTORY")
     return factory(**kwargs)

@@ -26,3 +26,15 @@ def test_entry_point_teachers_and_loaders(installed_plugin):
     assert loaded.name == "idle" and loaded.source == "/some/where"
     with pytest.raises(ValueError, match="idle-arm"):  # listed among the choices
         make_teacher("no-such-teacher")
+
+
+def test_built_in_policy_teachers_need_no_entry_points(monkeypatch, tmp_path):
+    """``pretrained`` and ``checkpoint:PATH`` are registered in code: a copy of the package
+    that no installer has put on the entry-point index has them too."""
+    from de_distill.distill import ExecutorConfig, ExecutorPolicy
+    from de_distill.teachers import base
+
+    monkeypatch.setattr(base, "entry_points", lambda group: [])
+    assert make_teacher("pretrained").name == "de_monolithic"
+    ExecutorPolicy(ExecutorConfig()).save_pretrained(tmp_path / "ckpt")
+    assert make_teacher(f"checkpoint:{tmp_path / 'ckpt'}").name == "de_executor"
