@@ -58,6 +58,7 @@ def _digest(root: Path) -> str:
     return h.hexdigest()
 
 
+@pytest.mark.slow
 def test_killed_render_reruns_to_the_uninterrupted_result(source, views, tmp_path):
     out = tmp_path / "views"
     args = ["render", "--input", str(source), "--out", str(out)]
@@ -67,6 +68,7 @@ def test_killed_render_reruns_to_the_uninterrupted_result(source, views, tmp_pat
     _assert_same_episodes(out, views)
 
 
+@pytest.mark.slow
 def test_killed_training_resumes_from_its_last_checkpoint(views, tmp_path):
     run = tmp_path / "run"
     args = ["train", "--dataset", str(views), "--out", str(run), "--steps", "60",
@@ -105,6 +107,7 @@ def _limited(max_file_bytes: int):
     return apply
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["render", "collect"])
 def test_a_full_disk_fails_clearly_and_keeps_the_inputs(source, tmp_path, command):
     before = _digest(source)

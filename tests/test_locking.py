@@ -85,6 +85,7 @@ def test_the_lock_is_free_after_a_run_and_after_a_killed_holder(tmp_path):
         pass
 
 
+@pytest.mark.slow
 def test_two_concurrent_collections_one_refused_the_other_whole(source, tmp_path):
     """The same command twice on one output: the second stops at once, the first finishes
     and equals a lone run (``source`` collects the same episodes alone)."""
@@ -117,6 +118,7 @@ def _session_alive(sid: int) -> list[int]:
     return alive
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command,processes", [("collect", 3), ("render", 2), ("finetune", 3)])
 def test_no_process_of_a_sigkilled_run_outlives_it(source, tmp_path, command, processes):
     """SIGKILL of the main process alone: its children (collect's pool workers, render's

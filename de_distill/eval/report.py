@@ -99,7 +99,9 @@ def comparison_plot(out: Path, results: list[CellResult]) -> Path:
 
     policies = list(dict.fromkeys(c.policy for c in results))
     sets = list(dict.fromkeys(c.object_set for c in results))
-    fig, ax = plt.subplots(figsize=(1.2 + 1.1 * len(sets), 3))
+    # The legend goes below the axes, one full policy name a row, so neither the bars nor
+    # long names (checkpoint:PATH) are covered or cut, for any number of policies and sets.
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.5 + 1.1 * len(sets)), 3.2 + 0.25 * len(policies)))
     width = 0.8 / len(policies)
     for k, policy in enumerate(policies):
         means = [np.mean([c.rate for c in results if c.policy == policy and c.object_set == s])
@@ -107,10 +109,10 @@ def comparison_plot(out: Path, results: list[CellResult]) -> Path:
         ax.bar(np.arange(len(sets)) + k * width, means, width, label=policy)
     ax.set_xticks(np.arange(len(sets)) + 0.4 - width / 2, sets)
     ax.set_ylim(0, 1)
-    ax.set_ylabel("success (mean over pairs)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
+    ax.set_ylabel("success\n(mean over pairs)")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncols=1,
+              frameon=False)
     path = out / "comparison.png"
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path

@@ -80,6 +80,7 @@ def _staged(out: Path) -> int:
     return len(list(staging_path(out).glob("attempt_*.json")))
 
 
+@pytest.mark.slow
 def test_killed_collection_resumes_to_exactly_n_episodes(tmp_path, capsys):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "de_distill.cli", "collect", "--episodes", "5", "--out", str(out),

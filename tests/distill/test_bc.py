@@ -55,6 +55,7 @@ def test_random_shift_moves_content_without_changing_it():
     assert random_shift(images, 0, torch.Generator()).equal(images)
 
 
+@pytest.mark.slow
 def test_bc_lowers_the_loss_and_resumes(views, tmp_path, capsys):
     rgb, rendered = views
     run = tmp_path / "run"
@@ -85,6 +86,7 @@ def test_bc_lowers_the_loss_and_resumes(views, tmp_path, capsys):
         train(cfg, progress=False)
 
 
+@pytest.mark.slow
 def test_bf16_autocast_trains_with_float32_weights_and_bad_modes_are_refused(views, tmp_path):
     rgb, rendered = views
     run = tmp_path / "bf16"
@@ -113,6 +115,7 @@ def test_auto_mixed_precision_follows_the_cpus_amx_flag(tmp_path):
     assert autocast_bf16("auto") == cpu_has_amx_bf16()
 
 
+@pytest.mark.slow
 def test_init_from_starts_at_the_checkpoint_and_refuses_a_mismatch(views, tmp_path):
     rgb, rendered = views
     first = tmp_path / "first"
@@ -149,6 +152,7 @@ def test_init_from_starts_at_the_checkpoint_and_refuses_a_mismatch(views, tmp_pa
     assert all(torch.equal(copied.state_dict()[k], v) for k, v in shipped.state_dict().items())
 
 
+@pytest.mark.slow
 def test_dagger_grows_the_dataset(views, tmp_path):
     rgb, rendered = views
     run = tmp_path / "dagger"
@@ -191,6 +195,7 @@ def test_train_bad_inputs(views, tmp_path, capsys):
     assert main(["train", "--dataset", str(tmp_path / "none"), "--out", str(tmp_path / "r")]) == 2
 
 
+@pytest.mark.slow
 def test_data_parallel_training_under_torchrun(views, tmp_path):
     """`torchrun` (or `accelerate launch`) runs the same training data-parallel, unchanged."""
     run = tmp_path / "ddp"

@@ -95,6 +95,7 @@ def _outputs(path, feat):
     return torch.cat([torch.tanh(velocity), logit], 1).detach()
 
 
+@pytest.mark.slow
 def test_finetune_runs_checkpoints_resumes_and_regulariser_holds_bc(bc_policy, tmp_path,
                                                                      capsys):
     base = dict(policy=str(bc_policy), pairs=("red-on-blue", "green-on-red"), num_envs=1,

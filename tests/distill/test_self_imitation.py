@@ -140,6 +140,7 @@ def test_the_kept_successes_are_imitated(anchor, tmp_path):
     assert after < 0.25 * before
 
 
+@pytest.mark.slow
 def test_inverse_success_weighting_favours_the_cell_that_fails(anchor, tmp_path):
     """The same frames kept from two cells with opposite commands: uniform sampling learns
     their average, inverse-success the command of the cell that succeeded 1 time in 10."""
@@ -192,6 +193,7 @@ def test_cli_errors_are_one_line(anchor, tmp_path, capsys):
     assert code != 0 and "de-distill checkpoint" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_failure_sampling_rolls_out_where_the_policy_failed(anchor, tmp_path):
     """After a round in which green-on-red always succeeded and blue-on-green never did, the
     next round visits the cells by 1 - p (1/32 and 31/32): (nearly) only blue-on-green."""

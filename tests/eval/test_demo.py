@@ -3,6 +3,7 @@ import pytest
 from de_distill.eval.demo import DemoConfig, run_demo
 
 
+@pytest.mark.slow
 def test_demo_pipeline_on_a_tiny_config(tmp_path):
     out = tmp_path / "demo"
     table = run_demo(DemoConfig(out=str(out), teacher="scripted", episodes=2, steps=20,

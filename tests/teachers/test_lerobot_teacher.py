@@ -72,6 +72,7 @@ def test_lerobot_policy_directory_as_teacher(act_dir):
     np.testing.assert_allclose(action, b.act(obs), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_collect_with_a_lerobot_teacher(act_dir, tmp_path):
     out = tmp_path / "act_episodes"
     assert main(["collect", "--teacher", f"lerobot:{act_dir}", "--episodes", "1",
