@@ -22,7 +22,7 @@ import json
 import time
 from pathlib import Path
 
-from de_distill.distill.finetune import FinetuneConfig, finetune
+from de_distill.distill.ppo import FinetuneConfig, finetune
 from de_distill.distill.self_imitation import SelfImitationConfig, self_imitate
 from de_distill.eval.report import markdown_table
 from de_distill.eval.sweep import SweepConfig, run_sweep

@@ -359,7 +359,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "finetune":
             lr = {} if args.lr is None else {"lr": args.lr}
             if args.algo == "ppo":
-                from de_distill.distill.finetune import FinetuneConfig, finetune
+                from de_distill.distill.ppo import FinetuneConfig, finetune
 
                 run = finetune(FinetuneConfig(
                     policy=str(args.policy), out=str(args.out), pairs=args.pairs,

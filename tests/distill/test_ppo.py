@@ -8,14 +8,14 @@ import torch
 from de_distill.cli import main
 from de_distill.distill import ExecutorConfig, ExecutorPolicy, MonolithicConfig, MonolithicPolicy
 from de_distill.distill.actor_critic import ActorCritic
-from de_distill.distill.finetune import (
+from de_distill.distill.policy_teacher import load_policy
+from de_distill.distill.ppo import (
     FinetuneConfig,
     absorbing_success,
     advantages,
     clipped_surrogate,
     finetune,
 )
-from de_distill.distill.policy_teacher import load_policy
 from de_distill.distill.rl_env import PRIVILEGED_NAMES, RandomTask, make_finetune_env
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import COLOURS
