@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from de_distill.datasets.recording import VIDEO_CODECS
+from de_distill.dispatcher import SEGMENTERS
 from de_distill.dispatcher.programs import PROGRAMS
 from de_distill.dispatcher.representations import REPRESENTATIONS
 from de_distill.sim.env import CONDITIONS
@@ -195,7 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     re_.add_argument("--out", type=Path, required=True, help="output dataset directory")
     re_.add_argument("--representation", choices=tuple(REPRESENTATIONS), default="mask+edge",
                      help="what the executor sees per camera")
-    re_.add_argument("--backend", choices=("sim", "color", "owlvit"), default="sim",
+    re_.add_argument("--backend", choices=tuple(SEGMENTERS), default="sim",
                      help="segmentation: simulator ground truth, colour, or OWL-ViT")
     re_.add_argument("--task", type=_any_task, default=None,
                      help="task override, e.g. 'stack green on red'")

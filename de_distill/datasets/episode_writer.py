@@ -24,21 +24,23 @@ import cv2
 import datasets
 import numpy as np
 import pyarrow.parquet as pq
-from lerobot.configs.video import VideoEncoderConfig
-from lerobot.datasets.compute_stats import (
-    DEFAULT_QUANTILES,
-    RunningQuantileStats,
-    auto_downsample_height_width,
-    compute_episode_stats,
-    sample_indices,
-)
-from lerobot.datasets.dataset_writer import DatasetWriter as LeRobotDatasetWriter
-from lerobot.datasets.feature_utils import get_hf_features_from_features
-from lerobot.datasets.io_utils import get_file_size_in_mb, write_info
-from lerobot.datasets.utils import update_chunk_file_indices
-from lerobot.datasets.video_utils import concatenate_video_files, get_video_duration_in_s
 
 from de_distill.datasets.features import LEROBOT_COLUMNS
+from de_distill.datasets.lerobot_internals import (
+    DEFAULT_QUANTILES,
+    LeRobotDatasetWriter,
+    RunningQuantileStats,
+    VideoEncoderConfig,
+    auto_downsample_height_width,
+    compute_episode_stats,
+    concatenate_video_files,
+    get_file_size_in_mb,
+    get_hf_features_from_features,
+    get_video_duration_in_s,
+    sample_indices,
+    update_chunk_file_indices,
+    write_info,
+)
 
 VISUAL = ("image", "video")
 PENDING_VIDEOS = "pending_videos"

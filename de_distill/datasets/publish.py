@@ -70,7 +70,8 @@ def publish(root: Path, repo_id: str, *, dry_run: bool = False, private: bool = 
     """Validate, write ``README.md`` (the dataset card) into the dataset and upload it; return
     the card. A ``dry_run`` validates and builds the card but writes and uploads nothing."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
-    from lerobot.datasets.utils import create_lerobot_dataset_card
+
+    from de_distill.datasets.lerobot_internals import create_lerobot_dataset_card
 
     root = Path(root)
     if "/" not in repo_id or repo_id.count("/") != 1:

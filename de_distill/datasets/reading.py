@@ -118,7 +118,7 @@ def _decode_image(cell: dict) -> np.ndarray:
 
 def read_episode(dataset, episode: int) -> dict[str, np.ndarray]:
     """Every feature of one episode: arrays of length T (images uint8 (T, H, W, 3))."""
-    from lerobot.datasets.video_utils import decode_video_frames
+    from de_distill.datasets.lerobot_internals import decode_video_frames
 
     meta = dataset.meta
     ep = meta.episodes[episode]

@@ -32,9 +32,9 @@ class DatasetWriter:
     def __init__(self, out: Path, repo_id: str, fps: int, features: dict, *,
                  use_videos: bool, vcodec: str = "h264") -> None:
         import av
-        from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
         from de_distill.datasets.episode_writer import EpisodeArrayWriter
+        from de_distill.datasets.lerobot_internals import LeRobotDatasetMetadata
 
         # Silence libx264's per-file statistics.
         av.logging.set_libav_level(av.logging.ERROR)
@@ -58,7 +58,7 @@ class DatasetWriter:
     @staticmethod
     def video_encoder(vcodec: str):
         """LeRobot encoder settings of our camera videos."""
-        from lerobot.configs.video import RGBEncoderConfig
+        from de_distill.datasets.lerobot_internals import RGBEncoderConfig
 
         if vcodec not in VIDEO_CODECS:
             raise ValueError(

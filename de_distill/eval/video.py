@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import av
 import numpy as np
 
+from de_distill.datasets.episode_writer import encode_video
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.task import StackTask
@@ -15,21 +15,18 @@ from de_distill.teachers.rollout import act_checked
 
 
 def write_mp4(path: str | Path, frames: list[np.ndarray], fps: int = 20) -> Path:
-    """Write RGB uint8 frames (H, W, 3) as an H.264 MP4; the file appears only when complete."""
+    """Write RGB uint8 frames (H, W, 3) as an H.264 MP4 that players show (4:2:0, even size),
+    with the datasets' encoder; the file appears only when complete."""
+    from de_distill.datasets.lerobot_internals import RGBEncoderConfig
+
     if not frames:
         raise ValueError("no frames to write")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".partial.mp4")
     h, w = frames[0].shape[:2]
-    with av.open(str(tmp), mode="w") as container:
-        stream = container.add_stream("libx264", rate=fps)
-        stream.width, stream.height = w - w % 2, h - h % 2
-        stream.pix_fmt = "yuv420p"
-        for frame in frames:
-            image = np.ascontiguousarray(frame[: stream.height, : stream.width])
-            container.mux(stream.encode(av.VideoFrame.from_ndarray(image, format="rgb24")))
-        container.mux(stream.encode())
+    even = np.stack([frame[: h - h % 2, : w - w % 2] for frame in frames])
+    encode_video(even, tmp, fps, RGBEncoderConfig(vcodec="h264", pix_fmt="yuv420p", g=fps, crf=23))
     tmp.replace(path)
     return path
 
