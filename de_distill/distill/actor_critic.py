@@ -44,8 +44,8 @@ class ActorCritic(nn.Module):
 
         ``views``: uint8 (B, cameras, H, W, 3) as the environment gives them.
         """
-        state = (state.float() - self.policy.state_mean) / self.policy.state_std
-        return torch.cat([self.policy.net.embed(views.permute(0, 1, 4, 2, 3)), state], dim=1)
+        return torch.cat([self.policy.net.embed(views.permute(0, 1, 4, 2, 3)),
+                          self.policy.normalise_state(state)], dim=1)
 
     @staticmethod
     def _split(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -36,10 +36,15 @@ class ExecutorPolicy(PreTrainedPolicy):
         self.state_mean.copy_(torch.as_tensor(mean, dtype=torch.float32).reshape(-1))
         self.state_std.copy_(torch.as_tensor(std, dtype=torch.float32).reshape(-1).clamp_min(1e-3))
 
+    def normalise_state(self, state: torch.Tensor) -> torch.Tensor:
+        """Proprioception as the network sees it: standardised with the dataset's statistics
+        (every caller - BC, PPO's actor, self-imitation's exploration - goes through here)."""
+        return (state.float() - self.state_mean) / self.state_std
+
     def _inputs(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
         images = torch.stack([batch[f"observation.images.{c}"] for c in self.config.cameras], 1)
-        state = (batch["observation.state"].float() - self.state_mean) / self.state_std
-        return images, state  # uint8 images become float in the network, after rearranging
+        # uint8 images become float in the network, after rearranging
+        return images, self.normalise_state(batch["observation.state"])
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
         velocity, grip_logit = self.net(*self._inputs(batch))

@@ -146,8 +146,7 @@ def explore(policy: ExecutorPolicy, views: torch.Tensor, state: torch.Tensor, no
 
     ``views``: uint8 (B, cameras, H, W, 3) as the environment gives them.
     """
-    state = (state.float() - policy.state_mean) / policy.state_std
-    velocity, logit = policy.net(views.permute(0, 1, 4, 2, 3), state)
+    velocity, logit = policy.net(views.permute(0, 1, 4, 2, 3), policy.normalise_state(state))
     velocity = velocity + noise * torch.randn(velocity.shape, generator=generator)
     close = torch.rand(logit.shape, generator=generator) < torch.sigmoid(logit)
     return torch.cat([velocity.clamp(-1, 1), torch.where(close, 1.0, -1.0)[:, None]], 1)
