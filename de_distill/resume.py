@@ -31,3 +31,13 @@ def report_complete(out: str | Path, saved: Mapping[str, Any], mine: Mapping[str
         raise ValueError(f"--resume: {out} was finished with other settings: {', '.join(diff)}; "
                          "use the same flags, or a new --out")
     print(f"{out} is complete ({summary}): nothing to do")
+
+
+def report_run_complete(run: Path, config_file: str, cfg: Any, done: str) -> None:
+    """:func:`report_complete` for a training run that saved its dataclass config as
+    ``run/config_file``; ``done`` says how far it got (e.g. "3000 steps")."""
+    from dataclasses import asdict
+
+    report_complete(run, json.loads((run / config_file).read_text()), asdict(cfg),
+                    f"{done}, best policy in {run / 'best'}", ignore=("resume", "threads"))
+

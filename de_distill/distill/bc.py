@@ -29,7 +29,7 @@ from de_distill.distill.evaluation import evaluate
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, StudentTeacher, load_policy
 from de_distill.locking import writes_output
-from de_distill.resume import report_complete
+from de_distill.resume import report_run_complete
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.seeds import dagger_seed
@@ -263,9 +263,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             group.setdefault("initial_lr", cfg.lr)
         schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, cosine, last_epoch=step - 1)
         if step >= total_steps:  # a finished run: nothing to do (no frame cache to build)
-            saved_cfg = json.loads((run / "train_config.json").read_text())
-            report_complete(run, saved_cfg, asdict(cfg), f"{step} steps, best policy in "
-                            f"{run / 'best'}", ignore=("resume", "threads"))
+            report_run_complete(run, "train_config.json", cfg, f"{step} steps")
             return run
     # One process: a no-op. Under `accelerate launch`: data-parallel over processes (each
     # samples its own batches); the main process evaluates, checkpoints and logs.

@@ -28,7 +28,7 @@ from de_distill.distill.checkpoints import load_optimizer, load_run_executor, sa
 from de_distill.distill.evaluation import evaluate_pairs, mean_success
 from de_distill.distill.rl_env import PRIVILEGED_NAMES, make_vector_env
 from de_distill.locking import writes_output
-from de_distill.resume import report_complete
+from de_distill.resume import report_run_complete
 from de_distill.sim.task import ALL_PAIRS
 
 
@@ -156,9 +156,7 @@ def finetune(cfg: FinetuneConfig, progress: bool = True) -> Path:
         saved = load_optimizer(source, optimizer)
         step, best, history = saved["step"], saved["best"], saved["history"]
         if step >= cfg.steps:
-            report_complete(run, json.loads((run / "finetune_config.json").read_text()),
-                            asdict(cfg), f"{step} env steps, best policy in {run / 'best'}",
-                            ignore=("resume", "threads"))
+            report_run_complete(run, "finetune_config.json", cfg, f"{step} env steps")
             return run
     run.mkdir(parents=True, exist_ok=True)
     (run / "finetune_config.json").write_text(json.dumps(asdict(cfg), indent=1))

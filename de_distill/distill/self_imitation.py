@@ -32,7 +32,7 @@ from de_distill.distill.evaluation import evaluate_pairs, mean_success
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.rl_env import cell_key, make_vector_env
 from de_distill.locking import writes_output
-from de_distill.resume import report_complete
+from de_distill.resume import report_run_complete
 from de_distill.sim.seeds import self_imitation_seed
 from de_distill.sim.task import ALL_PAIRS
 
@@ -260,9 +260,7 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
         saved = load_optimizer(run / "last", optimizer)
         done, best, history = saved["round"], saved["best"], saved["history"]
         if done >= cfg.rounds:
-            report_complete(run, json.loads((run / "self_imitation_config.json").read_text()),
-                            asdict(cfg), f"{done} rounds, best policy in {run / 'best'}",
-                            ignore=("resume", "threads"))
+            report_run_complete(run, "self_imitation_config.json", cfg, f"{done} rounds")
             return run
     run.mkdir(parents=True, exist_ok=True)
     (run / "self_imitation_config.json").write_text(json.dumps(
