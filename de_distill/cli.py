@@ -145,22 +145,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"de-distill {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    class _Commands:  # every command's parser shows defaults and its example
-        @staticmethod
-        def add_parser(name: str, **kwargs) -> argparse.ArgumentParser:
-            return commands.add_parser(name, formatter_class=_HelpFormatter,
-                                       description=kwargs.get("help"),
-                                       epilog=f"example:\n  {EXAMPLES[name]}", **kwargs)
-
-    sub = _Commands()
-    demo = sub.add_parser("demo", help="the whole hindsight transfer on a small default")
+    def add_command(name: str, help: str) -> argparse.ArgumentParser:
+        """A command's parser: its defaults shown and its example at the end of --help."""
+        return commands.add_parser(name, help=help, description=help,
+                                   formatter_class=_HelpFormatter,
+                                   epilog=f"example:\n  {EXAMPLES[name]}")
+    demo = add_command("demo", help="the whole hindsight transfer on a small default")
     demo.add_argument("--out", type=Path, default=Path("outputs/demo"), help="report directory")
     demo.add_argument("--teacher", default="pretrained", help="teacher spec")
     demo.add_argument("--episodes", type=_positive, default=200, help="teacher episodes")
     demo.add_argument("--steps", type=_positive, default=4000, help="executor BC steps")
     demo.add_argument("--eval-episodes", type=_positive, default=10, help="episodes per cell")
 
-    ev = sub.add_parser("eval", help="success of policies over object sets and colour pairs")
+    ev = add_command("eval", help="success of policies over object sets and colour pairs")
     ev.add_argument("--policy", action="append", default=None,
                     help="teacher spec (repeatable): scripted, pretrained, checkpoint:PATH, "
                          "lerobot:PATH, plugin:MODULE:FACTORY")
@@ -171,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="evaluate a dispatcher program instead of single pairs")
     ev.add_argument("--videos", type=int, default=1, help="rollout videos per policy")
 
-    co = sub.add_parser("collect", help="record a teacher's episodes as a LeRobot dataset")
+    co = add_command("collect", help="record a teacher's episodes as a LeRobot dataset")
     co.add_argument("--teacher", default="scripted",
                     help="scripted | pretrained | lerobot:PATH | plugin:MODULE:FACTORY")
     co.add_argument("--sets", type=_sets, default=_sets("cubes"),
@@ -191,7 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="give up after this many attempts (default 10 x episodes)")
     co.add_argument("--repo-id", default="", help="LeRobot repo id stored in the dataset")
 
-    re_ = sub.add_parser("render", help="re-render a dataset through the dispatcher")
+    re_ = add_command("render", help="re-render a dataset through the dispatcher")
     re_.add_argument("--input", type=Path, required=True, help="source LeRobot dataset")
     re_.add_argument("--out", type=Path, required=True, help="output dataset directory")
     re_.add_argument("--representation", choices=tuple(REPRESENTATIONS), default="mask+edge",
@@ -202,24 +199,24 @@ def build_parser() -> argparse.ArgumentParser:
                      help="task override, e.g. 'stack green on red'")
     re_.add_argument("--owlvit-model", default="", help="OWL-ViT model directory")
 
-    pu = sub.add_parser("publish", help="validate a dataset, write its card, push it to the hub")
+    pu = add_command("publish", help="validate a dataset, write its card, push it to the hub")
     pu.add_argument("dataset", type=Path, help="dataset directory")
     pu.add_argument("--repo-id", required=True, help="hub repository, USER/NAME")
     pu.add_argument("--dry-run", action="store_true",
                     help="validate and print the card; write and upload nothing")
     pu.add_argument("--private", action="store_true", help="create a private repository")
 
-    ex = sub.add_parser("export", help="write a dataset as a robomimic-style HDF5 file")
+    ex = add_command("export", help="write a dataset as a robomimic-style HDF5 file")
     ex.add_argument("dataset", type=Path, help="dataset directory")
     ex.add_argument("--format", choices=("hdf5",), default="hdf5", help="file format")
     ex.add_argument("--out", type=Path, required=True, help="output .hdf5 file")
 
-    im = sub.add_parser("import", help="read a robomimic-style HDF5 file into a LeRobot dataset")
+    im = add_command("import", help="read a robomimic-style HDF5 file into a LeRobot dataset")
     im.add_argument("file", type=Path, help="HDF5 file")
     im.add_argument("--out", type=Path, required=True, help="output dataset directory")
     im.add_argument("--videos", action="store_true", help="store cameras as video")
 
-    tr = sub.add_parser("train", help="behaviour-clone a student on a LeRobot dataset")
+    tr = add_command("train", help="behaviour-clone a student on a LeRobot dataset")
     tr.add_argument("--dataset", type=Path, required=True, help="training dataset directory")
     tr.add_argument("--arch", choices=("executor", "monolithic"), default="executor",
                     help="D/E executor on dispatcher views, or monolithic on RGB")
@@ -245,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="start from this checkpoint's weights (RUN/best, or 'pretrained')")
     tr.add_argument("--resume", action="store_true", help="continue from RUN/last")
 
-    ft = sub.add_parser("finetune", help="improve an executor with RL on every colour pair "
+    ft = add_command("finetune", help="improve an executor with RL on every colour pair "
                                          "(success-filtered self-imitation, or PPO + BC "
                                          "regulariser)")
     ft.add_argument("--policy", type=Path, required=True, help="executor checkpoint (RUN/best)")

@@ -23,7 +23,7 @@ def evaluate(cfg: SweepConfig, videos: int) -> list[CellResult]:
     write_results(out, results)
     heatmaps(out, results)
     comparison_plot(out, results)
-    if not cfg.program:
+    if not cfg.program and videos > 0:
         for policy_spec in cfg.policies:
             env = make_env(cfg, cfg.sets[0])
             policy = make_teacher(policy_spec)
@@ -31,4 +31,5 @@ def evaluate(cfg: SweepConfig, videos: int) -> list[CellResult]:
             for pair in cfg.columns[:videos]:
                 rollout_video(out / "videos" / f"{slug(policy_spec)}_{pair}.mp4", env, policy,
                               StackTask.parse(pair), seed=cfg.seed)
+            env.close()
     return results

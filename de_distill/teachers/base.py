@@ -50,19 +50,11 @@ def register_teacher(name: str) -> Callable[[Callable[..., Teacher]], Callable[.
     return decorate
 
 
-BUILT_IN: dict[str, str] = {
-    "pretrained": "de_distill.distill.policy_teacher:pretrained_teacher",
-    "checkpoint": "de_distill.distill.policy_teacher:load_checkpoint",
-}
-"""This package's own policy teachers (``pretrained``, ``checkpoint:PATH``), imported when
-named: they live with the students, which this module must not import."""
-
-
-def _built_in(name: str) -> Callable[..., Teacher] | None:
-    if name not in BUILT_IN:
-        return None
-    module, _, attr = BUILT_IN[name].partition(":")
-    return getattr(importlib.import_module(module), attr)
+BUILT_IN_TEACHERS = {"pretrained": "de_distill.distill.policy_teacher:pretrained_teacher"}
+BUILT_IN_LOADERS = {"checkpoint": "de_distill.distill.policy_teacher:load_checkpoint"}
+"""This package's own policy teachers (``pretrained``) and loaders (``checkpoint:PATH``) as
+``MODULE:FACTORY``, imported when named: they live with the students, which this module must
+not import."""
 
 
 ENTRY_POINT_GROUP = "de_distill.teachers"
@@ -99,8 +91,9 @@ def _load_plugin(target: str) -> Callable[..., Teacher]:
 def make_teacher(spec: str, **kwargs: Any) -> Teacher:
     """Build a teacher: a registered name, ``lerobot:PATH`` or ``plugin:MODULE:FACTORY``."""
     kind, sep, target = spec.partition(":")
-    loader = (LOADERS.get(kind) or _built_in(kind) or _entry_point(LOADER_GROUP, kind)
-              if sep else None)
+    if sep and kind in BUILT_IN_LOADERS:
+        return _load_plugin(BUILT_IN_LOADERS[kind])(target, **kwargs)
+    loader = LOADERS.get(kind) or (_entry_point(LOADER_GROUP, kind) if sep else None)
     if sep and loader is not None:
         return loader(target, **kwargs)
     if sep and kind == "plugin":
@@ -110,10 +103,11 @@ def make_teacher(spec: str, **kwargs: Any) -> Teacher:
             raise ValueError(f"plug-in teacher {target!r} returned {type(teacher).__name__}, "
                              f"which lacks {', '.join(missing)}()")
         return teacher
-    factory = TEACHERS.get(spec) or (spec != "checkpoint" and _built_in(spec)) or \
-        _entry_point(ENTRY_POINT_GROUP, spec)
-    if not factory:
-        names = sorted({*TEACHERS, "pretrained",
+    if spec in BUILT_IN_TEACHERS:
+        return _load_plugin(BUILT_IN_TEACHERS[spec])(**kwargs)
+    factory = TEACHERS.get(spec) or _entry_point(ENTRY_POINT_GROUP, spec)
+    if factory is None:
+        names = sorted({*TEACHERS, *BUILT_IN_TEACHERS,
                         *(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))})
         raise ValueError(f"unknown teacher {spec!r}; choose from {', '.join(names)}, "
                          "lerobot:PATH, checkpoint:PATH, plugin:MODULE:FACTORY")
