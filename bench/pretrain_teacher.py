@@ -20,7 +20,8 @@ import time
 from pathlib import Path
 
 from de_distill.datasets.collect import CollectConfig, collect
-from de_distill.distill.bc import MIXED_PRECISION, TrainConfig, train
+from de_distill.distill.bc import TrainConfig, train
+from de_distill.distill.choices import MIXED_PRECISION
 from de_distill.distill.evaluation import evaluate
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 from de_distill.sim.seeds import EVAL_SEED

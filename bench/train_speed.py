@@ -17,7 +17,8 @@ import time
 import torch
 
 from de_distill.distill import ExecutorConfig, ExecutorPolicy
-from de_distill.distill.bc import FrameCache, frame_batch
+from de_distill.distill.batches import frame_batch
+from de_distill.distill.frame_cache import FrameCache
 
 
 def main() -> None:

@@ -14,6 +14,14 @@ from de_distill.datasets.recording import VIDEO_CODECS
 from de_distill.dispatcher import SEGMENTERS
 from de_distill.dispatcher.programs import PROGRAMS
 from de_distill.dispatcher.representations import REPRESENTATIONS
+from de_distill.distill.choices import (
+    ARCHITECTURE_NAMES,
+    CELL_SAMPLINGS,
+    CELL_WEIGHTINGS,
+    FINETUNE_ALGORITHMS,
+    FRAME_CACHES,
+    MIXED_PRECISION,
+)
 from de_distill.sim.env import CONDITIONS
 from de_distill.sim.objects import OBJECT_SETS, MissingMeshesError, check_object_set
 from de_distill.sim.seeds import EVAL_SEED
@@ -115,6 +123,10 @@ EXAMPLES = {
     "finetune": "de-distill finetune --policy runs/de/best --out runs/de_rl",
 }
 """One example line per command, shown at the end of its --help."""
+
+CACHE_HELP = ("where decoded frames live while training: memory, disk (RUN/frame_cache, read "
+              "batch by batch, for datasets larger than RAM) or auto (memory while they take "
+              "at most half the available RAM)")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -218,7 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = add_command("train", help="behaviour-clone a student on a LeRobot dataset")
     tr.add_argument("--dataset", type=Path, required=True, help="training dataset directory")
-    tr.add_argument("--arch", choices=("executor", "monolithic"), default="executor",
+    tr.add_argument("--arch", choices=ARCHITECTURE_NAMES, default="executor",
                     help="D/E executor on dispatcher views, or monolithic on RGB")
     tr.add_argument("--out", type=Path, required=True, help="run directory")
     tr.add_argument("--steps", type=_positive, default=3000, help="optimiser steps")
@@ -229,25 +241,29 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--eval-sets", type=_sets, default=(), help="sets to evaluate on")
     tr.add_argument("--eval-max-steps", type=_positive, default=400,
                     help="episode length of the closed-loop checks")
+    tr.add_argument("--no-final-eval", dest="final_eval", action="store_false",
+                    help="no closed-loop check at the end (best/ keeps the last evaluated "
+                         "weights, or the final ones if none was)")
     tr.add_argument("--dagger-rounds", type=int, default=0, help="DAgger rounds after BC")
     tr.add_argument("--dagger-episodes", type=_positive, default=10,
                     help="student episodes the teacher relabels per round")
     tr.add_argument("--dagger-steps", type=_positive, default=1000,
                     help="optimiser steps after each round")
     tr.add_argument("--seed", type=int, default=0, help="seed of weights and batches")
-    tr.add_argument("--mixed-precision", choices=("no", "bf16", "auto"), default="no",
+    tr.add_argument("--mixed-precision", choices=MIXED_PRECISION, default="no",
                     help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX, slower "
                          "without); auto: bf16 where the CPU has AMX-BF16")
     tr.add_argument("--init-from", default="",
                     help="start from this checkpoint's weights (RUN/best, or 'pretrained')")
     tr.add_argument("--resume", action="store_true", help="continue from RUN/last")
+    tr.add_argument("--cache", choices=FRAME_CACHES, default="auto", help=CACHE_HELP)
 
     ft = add_command("finetune", help="improve an executor with RL on every colour pair "
                                          "(success-filtered self-imitation, or PPO + BC "
                                          "regulariser)")
     ft.add_argument("--policy", type=Path, required=True, help="executor checkpoint (RUN/best)")
     ft.add_argument("--out", type=Path, required=True, help="run directory")
-    ft.add_argument("--algo", choices=("self-imitation", "ppo"), default="self-imitation",
+    ft.add_argument("--algo", choices=FINETUNE_ALGORITHMS, default="self-imitation",
                     help="self-imitation: rounds of noisy rollouts, BC on the successes and "
                          "the BC data; ppo: PPO on a frozen encoder with a BC penalty")
     ft.add_argument("--pairs", type=_pairs, default=_pairs("all"),
@@ -268,14 +284,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="optimiser steps after each round")
     si.add_argument("--noise", type=float, default=0.1,
                     help="std of the velocity noise while rolling out")
-    si.add_argument("--cell-weighting", choices=("uniform", "inverse-success"),
+    si.add_argument("--cell-weighting", choices=CELL_WEIGHTINGS,
                     default="uniform",
                     help="inverse-success: a success weighs 1/(its cell's success rate)")
-    si.add_argument("--cell-sampling", choices=("uniform", "failure"), default="uniform",
+    si.add_argument("--cell-sampling", choices=CELL_SAMPLINGS, default="uniform",
                     help="failure: later rounds visit each cell in proportion to its "
                          "failure rate so far")
     si.add_argument("--dataset", type=Path, default=None,
                     help="the BC dataset kept as anchor (default: the policy's run's)")
+    si.add_argument("--cache", choices=FRAME_CACHES, default="auto", help=CACHE_HELP)
     ppo = ft.add_argument_group("ppo")
     ppo.add_argument("--steps", type=_positive, default=100_000, help="environment steps")
     ppo.add_argument("--bc-coef", type=float, default=1.0, help="weight of the BC regulariser")
@@ -351,7 +368,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 dagger_episodes=args.dagger_episodes,
                 dagger_steps=args.dagger_steps, seed=args.seed,
                 mixed_precision=args.mixed_precision, init_from=args.init_from,
-                resume=args.resume))
+                resume=args.resume, final_eval=args.final_eval, cache=args.cache))
             print(f"run: {run} (best policy in {run / 'best'})")
             return 0
         if args.command == "finetune":
@@ -373,7 +390,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     dataset=str(args.dataset or ""), pairs=args.pairs, sets=args.sets,
                     rounds=args.rounds, episodes=args.episodes, steps=args.round_steps,
                     noise=args.noise, cell_weighting=args.cell_weighting,
-                    cell_sampling=args.cell_sampling,
+                    cell_sampling=args.cell_sampling, cache=args.cache,
                     num_envs=args.num_envs,
                     eval_episodes=args.eval_episodes, seed=args.seed, resume=args.resume,
                     **lr))

@@ -1,14 +1,30 @@
-"""Student networks, behaviour cloning and RL fine-tuning."""
+"""Student networks, behaviour cloning and RL fine-tuning.
 
-from de_distill.distill.configuration_executor import ExecutorConfig
-from de_distill.distill.configuration_monolithic import MonolithicConfig
-from de_distill.distill.modeling_executor import ExecutorPolicy
-from de_distill.distill.modeling_monolithic import MonolithicPolicy
+The policy classes load on first use (PEP 562), so ``de_distill.distill.choices`` and the
+CLI's flag parsing do not pay for importing torch.
+"""
 
-ARCHITECTURES = {"executor": (ExecutorConfig, ExecutorPolicy),
-                 "monolithic": (MonolithicConfig, MonolithicPolicy)}
-"""The student architectures, config and policy class, by ``--arch`` name (the policies'
-LeRobot type is their ``name``: ``de_executor``, ``de_monolithic``)."""
+from __future__ import annotations
 
-__all__ = ["ARCHITECTURES", "ExecutorConfig", "ExecutorPolicy", "MonolithicConfig",
-           "MonolithicPolicy"]
+import importlib
+
+_CLASSES = {"ExecutorConfig": "configuration_executor", "ExecutorPolicy": "modeling_executor",
+            "MonolithicConfig": "configuration_monolithic",
+            "MonolithicPolicy": "modeling_monolithic"}
+_ARCHITECTURE_CLASSES = {"executor": ("ExecutorConfig", "ExecutorPolicy"),
+                         "monolithic": ("MonolithicConfig", "MonolithicPolicy")}
+
+__all__ = ["ARCHITECTURES", *_CLASSES]
+
+
+def __getattr__(name: str):
+    if name in _CLASSES:
+        return getattr(importlib.import_module(f"{__name__}.{_CLASSES[name]}"), name)
+    if name == "ARCHITECTURES":
+        from de_distill.distill.choices import ARCHITECTURE_NAMES
+
+        # The student architectures, config and policy class, by ``--arch`` name (the
+        # policies' LeRobot type is their ``name``: ``de_executor``, ``de_monolithic``).
+        return {arch: tuple(__getattr__(cls) for cls in _ARCHITECTURE_CLASSES[arch])
+                for arch in ARCHITECTURE_NAMES}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

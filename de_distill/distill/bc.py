@@ -1,14 +1,17 @@
 """Behaviour cloning of an executor or monolithic student on a LeRobot dataset.
 
-Read top to bottom: load every frame into memory (uint8), then loop: sample a batch, shift
-it a few pixels, step AdamW; every ``eval_every`` steps roll the student out in the
-simulator (closed loop: validation loss does not predict success here) and keep the best.
+Read top to bottom: decode every frame once into a frame cache (uint8, in memory or on
+disk), then loop: sample a batch, shift it a few pixels, step AdamW; every ``eval_every``
+steps roll the student out in the simulator (closed loop: validation loss does not predict
+success here) and keep the best.
 DAgger rounds let the student act while the scripted expert labels the states it visits.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import shutil
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -18,46 +21,26 @@ import torch
 from accelerate import Accelerator
 from tqdm import tqdm
 
-from de_distill.datasets.features import ACTION, STATE, camera_key
-from de_distill.datasets.reading import open_dataset, read_episode
+from de_distill.datasets.features import camera_key
+from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.recording import read_metadata
 from de_distill.datasets.staging import write_npz
 from de_distill.distill import ARCHITECTURES
+from de_distill.distill.batches import frame_batch
 from de_distill.distill.checkpoints import load_optimizer, save_checkpoint
+from de_distill.distill.choices import ARCHITECTURE_NAMES
 from de_distill.distill.configuration_executor import ExecutorConfig
+from de_distill.distill.dagger import dagger_round
 from de_distill.distill.evaluation import evaluate
+from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.modeling_executor import ExecutorPolicy
-from de_distill.distill.policy_teacher import PRETRAINED_DIR, StudentTeacher, load_policy
+from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
+from de_distill.distill.precision import autocast_bf16
 from de_distill.locking import writes_output
 from de_distill.resume import report_run_complete
 from de_distill.sim.arena import CAMERA_NAMES
-from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.seeds import dagger_seed
 from de_distill.sim.task import StackTask
-from de_distill.teachers import make_teacher
-
-MIXED_PRECISION = ("no", "bf16", "auto")
-"""Values of ``TrainConfig.mixed_precision``."""
-
-
-def cpu_has_amx_bf16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
-    """Whether the CPU reports AMX-BF16 (the flags of Linux's ``/proc/cpuinfo``; False where
-    there is none)."""
-    try:
-        return "amx_bf16" in cpuinfo.read_text().split()
-    except OSError:
-        return False
-
-
-def autocast_bf16(mixed_precision: str) -> bool:
-    """Whether ``mixed_precision`` trains under bfloat16 autocast: ``bf16`` does, ``no`` does
-    not, ``auto`` does where the CPU has AMX-BF16 - bench/train_speed.py measured 1.5x
-    float32's samples/s on such a CPU and 0.74x on one with AVX-512 alone. Refuses any other
-    value."""
-    if mixed_precision not in MIXED_PRECISION:
-        raise ValueError(f"unknown --mixed-precision {mixed_precision!r}; choose from "
-                         f"{', '.join(MIXED_PRECISION)}")
-    return mixed_precision == "bf16" or (mixed_precision == "auto" and cpu_has_amx_bf16())
 
 
 @dataclass
@@ -82,6 +65,8 @@ class TrainConfig:
     """Random-shift augmentation: each sample moves by up to this many pixels."""
     eval_every: int = 1000
     """Steps between closed-loop evaluations (0: only at the end)."""
+    final_eval: bool = True
+    """Evaluate at the end too (off: ``best/`` holds the final weights, unevaluated)."""
     eval_episodes: int = 10
     """Episodes per evaluation set."""
     eval_sets: tuple[str, ...] = ()
@@ -102,9 +87,9 @@ class TrainConfig:
     """Torch intra-op threads."""
     mixed_precision: str = "no"
     """``bf16``: run the forward pass under bfloat16 autocast (weights and optimiser stay
-    float32) - ~1.5x the samples/s on CPUs with AMX-BF16, 0.74x on CPUs without
-    (bench/train_speed.py); ``no``: float32; ``auto``: ``bf16`` where the CPU has AMX-BF16,
-    else ``no`` (see :func:`autocast_bf16`; ``train_config.json`` records which)."""
+    float32), faster on CPUs with AMX-BF16 and slower without (bench/train_speed.py);
+    ``no``: float32; ``auto``: ``bf16`` where the CPU has AMX-BF16, else ``no`` (see
+    ``distill.precision.autocast_bf16``; ``train_config.json`` records which)."""
     resume: bool = False
     """Continue from ``last/``."""
     init_from: str = ""
@@ -114,79 +99,12 @@ class TrainConfig:
     ``channels``."""
     channels: tuple[int, ...] = (8, 16, 32)
     """ResNet block widths."""
+    cache: str = "auto"
+    """Where decoded frames live while training: ``memory``, ``disk`` (``RUN/frame_cache``,
+    read batch by batch; removed when the run finishes) or ``auto`` (memory when they take at
+    most half the available RAM)."""
     extra: dict = field(default_factory=dict)
     """Free-form notes stored with the run."""
-
-
-class FrameCache:
-    """All frames of a dataset in memory: images uint8 (N, cams, 3, H, W), state, action."""
-
-    def __init__(self, dataset, cameras: tuple[str, ...]) -> None:
-        images, states, actions = [], [], []
-        for ep in range(dataset.num_episodes):
-            data = read_episode(dataset, ep)
-            images.append(np.stack([data[camera_key(c)] for c in cameras], axis=1))
-            states.append(data[STATE])
-            actions.append(data[ACTION])
-        self.images = torch.from_numpy(np.concatenate(images)).permute(0, 1, 4, 2, 3).contiguous()
-        self.state = torch.from_numpy(np.concatenate(states)).float()
-        self.action = torch.from_numpy(np.concatenate(actions)).float()
-
-    def add(self, images: np.ndarray, state: np.ndarray, action: np.ndarray) -> None:
-        """Append frames (DAgger): images uint8 (n, cams, H, W, 3)."""
-        self.images = torch.cat([self.images, torch.from_numpy(images).permute(0, 1, 4, 2, 3)])
-        self.state = torch.cat([self.state, torch.from_numpy(state).float()])
-        self.action = torch.cat([self.action, torch.from_numpy(action).float()])
-
-    def __len__(self) -> int:
-        return len(self.action)
-
-
-def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
-    """Shift each sample's views (B, cams, 3, H, W) by up to ``pad`` pixels (zero fill)."""
-    if pad <= 0:
-        return images
-    b, c, ch, h, w = images.shape
-    padded = torch.nn.functional.pad(images.reshape(b, c * ch, h, w), (pad,) * 4)
-    oy = torch.randint(0, 2 * pad + 1, (b,), generator=generator).tolist()
-    ox = torch.randint(0, 2 * pad + 1, (b,), generator=generator).tolist()
-    out = torch.empty_like(padded[:, :, :h, :w], memory_format=torch.contiguous_format)
-    for i in range(b):  # one slice copy per sample: ~3x faster than a gather on CPU
-        out[i] = padded[i, :, oy[i]:oy[i] + h, ox[i]:ox[i] + w]
-    return out.reshape(b, c, ch, h, w)
-
-
-def frame_batch(cache: FrameCache, idx: torch.Tensor, cameras, shift: int, gen) -> dict:
-    images = random_shift(cache.images[idx], shift, gen)
-    batch = {camera_key(c): images[:, k] for k, c in enumerate(cameras)}
-    return batch | {STATE: cache.state[idx], ACTION: cache.action[idx]}
-
-
-def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...],
-                 task: StackTask, episodes: int,
-                 seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Let the student act; the teacher labels every state the student visits."""
-    images, states, actions, wins = [], [], [], 0
-    teacher = make_teacher(teacher_spec)
-    for i in range(episodes):
-        env = RGBStackingEnv(object_set=sets[i % len(sets)])
-        student = StudentTeacher(policy)
-        for agent in (student, teacher):
-            agent.bind(env)
-        obs, _ = env.reset(seed=seed + i, options={"task": task})
-        student.reset(task)
-        teacher.reset(task)
-        for _ in range(env.config.max_steps):
-            views = student.inputs(obs)
-            images.append(np.stack([views[c] for c in policy.config.cameras]))
-            states.append(obs["state"])
-            actions.append(np.asarray(teacher.act(obs), dtype=np.float32))
-            obs, _, terminated, truncated, info = env.step(student.act(obs))
-            if terminated or truncated:
-                break
-        wins += info["success"]
-        env.close()
-    return np.stack(images), np.stack(states), np.stack(actions), wins / episodes
 
 
 def _initial_policy(path: Path, expected: ExecutorConfig) -> ExecutorPolicy:
@@ -214,8 +132,9 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     """Run behaviour cloning; returns the run directory (best policy in ``best/``)."""
     from torch.utils.tensorboard import SummaryWriter
 
-    if cfg.arch not in ARCHITECTURES:
-        raise ValueError(f"unknown --arch {cfg.arch!r}; choose from {', '.join(ARCHITECTURES)}")
+    if cfg.arch not in ARCHITECTURE_NAMES:
+        raise ValueError(f"unknown --arch {cfg.arch!r}; choose from "
+                         f"{', '.join(ARCHITECTURE_NAMES)}")
     bf16 = autocast_bf16(cfg.mixed_precision)
     torch.set_num_threads(cfg.threads)
     run = Path(cfg.out)
@@ -274,30 +193,32 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         run.mkdir(parents=True, exist_ok=True)
         (run / "train_config.json").write_text(json.dumps(
             asdict(cfg) | {"bf16_autocast": bf16}, indent=1))
-    cache = FrameCache(dataset, cameras)
+    cache = FrameCache.build(dataset, cameras, cfg.cache, run / "frame_cache" / f"rank{rank}",
+                             progress=progress and is_main)
     tb = SummaryWriter(run / "tb") if is_main else None
     gen = torch.Generator().manual_seed(cfg.seed + step + 7919 * rank)
     bar = tqdm(total=total_steps, initial=step, desc=f"train {cfg.arch}", unit="step",
                disable=not progress or not is_main)
     start, first_step = time.time(), step
 
-    def checkpoint_and_eval() -> None:
+    def checkpoint_and_eval(rollouts: bool = True) -> None:
         nonlocal best
         if not is_main:
             accelerator.wait_for_everyone()
             return
-        rates = evaluate(policy, sets, task, cfg.eval_episodes, max_steps=cfg.eval_max_steps)
-        score = float(np.mean(list(rates.values())))
-        history.append({"step": step, "success": rates, "mean": score})
-        for name, rate in rates.items():
-            tb.add_scalar(f"success/{name}", rate, step)
-        if score > best:
-            best = score
+        if rollouts:
+            rates = evaluate(policy, sets, task, cfg.eval_episodes, max_steps=cfg.eval_max_steps)
+            score = float(np.mean(list(rates.values())))
+            history.append({"step": step, "success": rates, "mean": score})
+            for name, rate in rates.items():
+                tb.add_scalar(f"success/{name}", rate, step)
+            bar.set_postfix(success=f"{score:.0%}", best=f"{max(best, score):.0%}")
+        if (rollouts and score > best) or not history:
+            best = score if rollouts else best
             save_checkpoint(run / "best", policy)
         save_checkpoint(run / "last", policy, optimizer,
                         {"step": step, "best": best, "history": history,
                          "processes": accelerator.num_processes})
-        bar.set_postfix(success=f"{score:.0%}", best=f"{best:.0%}")
         accelerator.wait_for_everyone()
 
     # DAgger rounds are kept on disk (one file per round and process), so a resumed run
@@ -345,11 +266,17 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                 tb.add_scalar(f"loss/{name}", value, step)
             tb.add_scalar("speed/samples_per_s", (step - first_step) * cfg.batch_size
                           * accelerator.num_processes / (time.time() - start), step)
-        if (cfg.eval_every and step % cfg.eval_every == 0) or step == total_steps:
+        periodic = bool(cfg.eval_every) and step % cfg.eval_every == 0
+        if periodic or step == total_steps:
             policy.eval()
-            checkpoint_and_eval()
+            checkpoint_and_eval(rollouts=periodic or cfg.final_eval)
             policy.train()
     bar.close()
+    cache.close()
+    if cache.directory is not None:  # finished: a resumed run returns before needing it
+        shutil.rmtree(cache.directory)
+        with contextlib.suppress(OSError):  # the last process out removes the folder
+            cache.directory.parent.rmdir()
     if tb:
         tb.close()
     return run

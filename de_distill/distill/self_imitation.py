@@ -16,6 +16,7 @@ behaviour cloning.
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -26,10 +27,13 @@ from tqdm import tqdm
 from de_distill.datasets.features import camera_key
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.staging import write_npz
-from de_distill.distill.bc import FrameCache, autocast_bf16, frame_batch
+from de_distill.distill.batches import frame_batch
 from de_distill.distill.checkpoints import load_optimizer, load_run_executor, save_checkpoint
+from de_distill.distill.choices import CELL_SAMPLINGS, CELL_WEIGHTINGS
 from de_distill.distill.evaluation import evaluate_pairs, mean_success
+from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.modeling_executor import ExecutorPolicy
+from de_distill.distill.precision import autocast_bf16
 from de_distill.distill.rl_env import cell_key, make_vector_env
 from de_distill.locking import writes_output
 from de_distill.resume import report_run_complete
@@ -90,18 +94,15 @@ class SelfImitationConfig:
     """``bf16`` autocast for the training steps (see ``TrainConfig``), or ``no``."""
     threads: int = 2
     """Torch intra-op threads while training (rollouts use one)."""
+    cache: str = "auto"
+    """Where the BC frames and the kept successes live: ``memory``, ``disk``
+    (``RUN/frame_cache``, removed when the run finishes) or ``auto`` (see ``TrainConfig``)."""
     seed: int = 0
     """Seed of the noise, grip draws, sampling and augmentation."""
     resume: bool = False
     """Continue from ``RUN/last`` (a round collected but not trained on is reused)."""
     extra: dict = field(default_factory=dict)
     """Free-form notes stored with the run."""
-
-
-CELL_WEIGHTINGS = ("uniform", "inverse-success")
-"""Values of ``SelfImitationConfig.cell_weighting``."""
-CELL_SAMPLINGS = ("uniform", "failure")
-"""Values of ``SelfImitationConfig.cell_sampling``."""
 
 
 def successful_episodes(frames: list[list[tuple]], success: list[bool]) -> list[list[tuple]]:
@@ -285,7 +286,7 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
     def round_file(k: int) -> Path:
         return run / "rounds" / f"round_{k}.npz"
 
-    cache = FrameCache(dataset, cameras)
+    cache = FrameCache.build(dataset, cameras, cfg.cache, run / "frame_cache", progress)
     anchor_frames = len(cache)
     weights = [np.ones(anchor_frames)]  # inverse-success: sampling weight of each cached frame
     episode_cell, episode_success = [], []  # every rollout so far, for cell_sampling=failure
@@ -345,4 +346,7 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
             evaluate_and_checkpoint()
     finally:
         tb.close()
+        cache.close()
+    if cache.directory is not None:
+        shutil.rmtree(cache.directory)
     return run

@@ -11,15 +11,9 @@ from de_distill.cli import main
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
-from de_distill.distill.bc import (
-    FrameCache,
-    TrainConfig,
-    autocast_bf16,
-    cpu_has_amx_bf16,
-    frame_batch,
-    random_shift,
-    train,
-)
+from de_distill.distill.batches import frame_batch
+from de_distill.distill.bc import TrainConfig, train
+from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 
 
@@ -39,20 +33,11 @@ def _history(run):
 def _losses(policy, rendered) -> tuple[float, float]:
     """BC loss over every frame of the dataset: the trained policy's and an untrained one's."""
     dataset = open_dataset(rendered)
-    cache = FrameCache(dataset, policy.config.cameras)
+    cache = FrameCache.build(dataset, policy.config.cameras)
     batch = frame_batch(cache, torch.arange(len(cache)), policy.config.cameras, 0, None)
     fresh = type(policy)(policy.config, dataset_stats=dataset.meta.stats)
     with torch.no_grad():
         return float(policy.forward(batch)[0]), float(fresh.forward(batch)[0])
-
-
-def test_random_shift_moves_content_without_changing_it():
-    images = torch.zeros(2, 1, 3, 16, 16, dtype=torch.uint8)
-    images[:, :, :, 6:9, 6:9] = 255
-    shifted = random_shift(images, 3, torch.Generator().manual_seed(0))
-    assert shifted.shape == images.shape
-    assert (shifted == 255).sum() == (images == 255).sum()  # a 3x3 block 3 px inside survives
-    assert random_shift(images, 0, torch.Generator()).equal(images)
 
 
 @pytest.mark.slow
@@ -103,16 +88,6 @@ def test_bf16_autocast_trains_with_float32_weights_and_bad_modes_are_refused(vie
         train(TrainConfig(dataset=str(rendered), out=str(tmp_path / "bad"),
                           mixed_precision="fp16"), progress=False)
     assert not (tmp_path / "bad").exists()
-
-
-def test_auto_mixed_precision_follows_the_cpus_amx_flag(tmp_path):
-    amx, avx512 = tmp_path / "amx", tmp_path / "avx512"
-    amx.write_text("processor\t: 0\nflags\t\t: fpu avx512f avx512_bf16 amx_bf16 amx_tile\n")
-    avx512.write_text("processor\t: 0\nflags\t\t: fpu avx512f avx512bw amx_bf16x\n")
-    assert cpu_has_amx_bf16(amx) and not cpu_has_amx_bf16(avx512)
-    assert not cpu_has_amx_bf16(tmp_path / "missing")
-    assert autocast_bf16("bf16") and not autocast_bf16("no")
-    assert autocast_bf16("auto") == cpu_has_amx_bf16()
 
 
 @pytest.mark.slow

@@ -1,0 +1,40 @@
+"""DAgger rounds: the student acts, the teacher labels every state the student visits."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from de_distill.distill.modeling_executor import ExecutorPolicy
+from de_distill.distill.policy_teacher import StudentTeacher
+from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.task import StackTask
+from de_distill.teachers import make_teacher
+
+
+def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...],
+                 task: StackTask, episodes: int,
+                 seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """``episodes`` student episodes over ``sets`` (seeds from ``seed``): the student's views
+    uint8 (n, cams, H, W, 3), states and the teacher's actions, and the student's success
+    rate."""
+    images, states, actions, wins = [], [], [], 0
+    teacher = make_teacher(teacher_spec)
+    for i in range(episodes):
+        env = RGBStackingEnv(object_set=sets[i % len(sets)])
+        student = StudentTeacher(policy)
+        for agent in (student, teacher):
+            agent.bind(env)
+        obs, _ = env.reset(seed=seed + i, options={"task": task})
+        student.reset(task)
+        teacher.reset(task)
+        for _ in range(env.config.max_steps):
+            views = student.inputs(obs)
+            images.append(np.stack([views[c] for c in policy.config.cameras]))
+            states.append(obs["state"])
+            actions.append(np.asarray(teacher.act(obs), dtype=np.float32))
+            obs, _, terminated, truncated, info = env.step(student.act(obs))
+            if terminated or truncated:
+                break
+        wins += info["success"]
+        env.close()
+    return np.stack(images), np.stack(states), np.stack(actions), wins / episodes
