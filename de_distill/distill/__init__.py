@@ -14,7 +14,14 @@ _CLASSES = {"ExecutorConfig": "configuration_executor", "ExecutorPolicy": "model
 _ARCHITECTURE_CLASSES = {"executor": ("ExecutorConfig", "ExecutorPolicy"),
                          "monolithic": ("MonolithicConfig", "MonolithicPolicy")}
 
-__all__ = ["ARCHITECTURES", *_CLASSES]
+__all__ = ["ARCHITECTURES", "register_policy_types", *_CLASSES]
+
+
+def register_policy_types() -> None:
+    """Import the config classes, which registers ``de_executor`` and ``de_monolithic`` with
+    LeRobot's ``PreTrainedConfig``: call before reading a checkpoint's config.json."""
+    for arch in _ARCHITECTURE_CLASSES.values():
+        __getattr__(arch[0])
 
 
 def __getattr__(name: str):

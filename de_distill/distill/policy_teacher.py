@@ -75,10 +75,10 @@ def load_policy(path: str | Path) -> ExecutorPolicy:
     if not (root / "config.json").is_file() or not (root / "model.safetensors").is_file():
         raise ValueError(f"{root} is not a de-distill checkpoint (config.json and "
                          "model.safetensors); give a RUN/best or RUN/last directory")
-    kind = PreTrainedConfig.from_pretrained(root).type
     from de_distill.distill import ARCHITECTURES
 
-    classes = {policy.name: policy for _, policy in ARCHITECTURES.values()}
+    classes = {policy.name: policy for _, policy in ARCHITECTURES.values()}  # registers types
+    kind = PreTrainedConfig.from_pretrained(root).type
     if kind not in classes:
         raise ValueError(f"{root} holds a {kind!r} policy; use lerobot:{root} for LeRobot "
                          "policies")

@@ -142,6 +142,9 @@ def _resolved_config(root: Path) -> bytes:
     the file lacks changes the policy's behaviour, so it must change the digest too."""
     from lerobot.configs.policies import PreTrainedConfig
 
+    from de_distill.distill import register_policy_types
+
+    register_policy_types()
     try:
         config = PreTrainedConfig.from_pretrained(root)
     except Exception:  # not a LeRobot config: its bytes are all there is
