@@ -1,338 +1,110 @@
-"""The ``de-distill`` command: parses flags and calls the library (no logic of its own)."""
+"""The ``de-distill`` command: parses flags (``cli_parser``) and calls the library (no logic
+of its own)."""
 
 from __future__ import annotations
 
 import argparse
-import re
+import dataclasses
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import NoReturn
 
-from de_distill.datasets.recording import VIDEO_CODECS
-from de_distill.dispatcher import SEGMENTERS
-from de_distill.dispatcher.programs import PROGRAMS
-from de_distill.dispatcher.representations import REPRESENTATIONS
-from de_distill.distill.choices import (
-    ARCHITECTURE_NAMES,
-    CELL_SAMPLINGS,
-    CELL_WEIGHTINGS,
-    FINETUNE_ALGORITHMS,
-    FRAME_CACHES,
-    MIXED_PRECISION,
-)
-from de_distill.sim.env import CONDITIONS
-from de_distill.sim.objects import OBJECT_SETS, MissingMeshesError, check_object_set
-from de_distill.sim.seeds import EVAL_SEED
-from de_distill.sim.task import ALL_PAIRS, StackTask
+from de_distill.cli_parser import EXAMPLES, build_parser
+from de_distill.sim.objects import MissingMeshesError
+
+__all__ = ["EXAMPLES", "build_parser", "main"]
 
 
-def _sets(value: str) -> tuple[str, ...]:
-    names = tuple(s.strip() for s in value.split(",") if s.strip())
-    if not names:
-        raise argparse.ArgumentTypeError(f"empty set list; choose from {', '.join(OBJECT_SETS)}")
-    try:
-        return tuple(check_object_set(s) for s in names)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+def _config(cls: type, args: argparse.Namespace, **given):
+    """``cls`` from the flags named as its fields (paths as strings; a flag left at None keeps
+    the field's default), then ``given``."""
+    values = {}
+    for field in dataclasses.fields(cls):
+        value = getattr(args, field.name, None)
+        if value is not None:
+            values[field.name] = str(value) if isinstance(value, Path) else value
+    return cls(**(values | given))
 
 
-def _pairs(value: str) -> tuple[str, ...]:
-    if value.strip() == "all":
-        return tuple(p.name for p in ALL_PAIRS)
-    names = [p for p in value.split(",") if p.strip()]
-    if not names:
-        raise argparse.ArgumentTypeError("empty pair list; write e.g. red-on-blue,green-on-red")
-    try:
-        return tuple(StackTask.parse(p).name for p in names)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+def _demo(args: argparse.Namespace) -> str:
+    from de_distill.eval.demo import DemoConfig, run_demo
+
+    table = run_demo(_config(DemoConfig, args))
+    return f"\n{table}\nreport: {args.out / 'report.md'}"
 
 
-def _task(value: str) -> str:
-    try:
-        return StackTask.parse(value).text
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+def _collect(args: argparse.Namespace) -> str:
+    from de_distill.datasets.collect import CollectConfig, collect
+
+    return f"dataset: {collect(_config(CollectConfig, args, use_videos=not args.images))}"
 
 
-def _any_task(value: str) -> str:
-    from de_distill.dispatcher import parse_task
+def _render(args: argparse.Namespace) -> str:
+    from de_distill.datasets.render import RenderConfig, render_dataset
 
-    try:
-        return parse_task(value).text
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+    return f"dataset: {render_dataset(_config(RenderConfig, args, task=args.task or ''))}"
 
 
-def _positive(value: str) -> int:
-    try:
-        n = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{value!r} is not an integer") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"{value!r} must be at least 1")
-    return n
+def _train(args: argparse.Namespace) -> str:
+    from de_distill.distill.bc import TrainConfig, train
+
+    run = train(_config(TrainConfig, args))
+    return f"run: {run} (best policy in {run / 'best'})"
 
 
-def _ray_address(value: str) -> str:
-    value = value.strip()
-    if value in ("local", "auto") or re.fullmatch(r"(ray://)?[\w.-]+:\d{1,5}", value):
-        return value
-    raise argparse.ArgumentTypeError(f"{value!r} is not a Ray address; give local, auto, "
-                                     "HOST:PORT or ray://HOST:PORT")
+def _finetune(args: argparse.Namespace) -> str:
+    if args.algo == "ppo":
+        from de_distill.distill.ppo import FinetuneConfig, finetune
+
+        run = finetune(_config(FinetuneConfig, args))
+    else:
+        from de_distill.distill.self_imitation import SelfImitationConfig, self_imitate
+
+        run = self_imitate(_config(SelfImitationConfig, args, steps=args.round_steps))
+    return f"run: {run} (best policy in {run / 'best'})"
 
 
-def _add_ray_flag(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--ray", type=_ray_address, default=None, metavar="ADDRESS",
-                   help="run the workers as Ray actors on this cluster ('local' starts one)")
+def _publish(args: argparse.Namespace) -> str:
+    from de_distill.datasets.publish import publish
+
+    card = publish(args.dataset, args.repo_id, dry_run=args.dry_run, private=args.private)
+    if args.dry_run:
+        return (f"{card}\ndry run: nothing written or uploaded; the card above would go to "
+                f"{args.dataset / 'README.md'} and {args.repo_id} on the hub")
+    return f"card: {args.dataset / 'README.md'}; pushed to {args.repo_id}"
 
 
-def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes: int) -> None:
-    p.add_argument("--sets", type=_sets, default=_sets(sets),
-                   help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
-    p.add_argument("--pairs", type=_pairs, default=_pairs(pairs),
-                   help=f"comma-separated TOP-on-BOTTOM pairs, or 'all' for the six "
-                        f"(default: {pairs})")
-    p.add_argument("--episodes", type=_positive, default=episodes, help="episodes per cell")
-    p.add_argument("--workers", type=_positive, default=1, help="parallel processes")
-    _add_ray_flag(p)
-    p.add_argument("--seed", type=int, default=EVAL_SEED,
-                   help=f"first episode seed (default {EVAL_SEED}: unseen by collect and train)")
-    p.add_argument("--out", type=Path, default=None, help="directory for results and videos")
+def _export(args: argparse.Namespace) -> str:
+    from de_distill.datasets.hdf5 import export_hdf5
+
+    return f"hdf5: {export_hdf5(args.dataset, args.out)}"
 
 
-DESCRIPTION = """\
-Hindsight transfer for robot learning: turn a policy that knows one task ("stack red on
-blue") into a Dispatcher/Executor controller that stacks any object on any other.
+def _import(args: argparse.Namespace) -> str:
+    from de_distill.datasets.hdf5 import import_hdf5
 
-usual order: collect -> render -> train -> eval  (or `de-distill demo` for all four)"""
-
-EXAMPLES = {
-    "demo": "de-distill demo --out outputs/demo",
-    "eval": "de-distill eval --policy checkpoint:runs/de/best --sets cubes,set1 --pairs all "
-            "--out outputs/eval",
-    "collect": "de-distill collect --teacher pretrained --sets cubes,set1 --episodes 50 "
-               "--out data/teacher",
-    "render": "de-distill render --input data/teacher --out data/views --backend color",
-    "publish": "de-distill publish data/views --repo-id USER/rgb-stacking-views --dry-run",
-    "export": "de-distill export data/teacher --format hdf5 --out teacher.hdf5",
-    "import": "de-distill import teacher.hdf5 --out data/teacher_again",
-    "train": "de-distill train --dataset data/views --arch executor --steps 3000 --out runs/de",
-    "finetune": "de-distill finetune --policy runs/de/best --out runs/de_rl",
-}
-"""One example line per command, shown at the end of its --help."""
-
-CACHE_HELP = ("where decoded frames live while training: memory, disk (RUN/frame_cache, read "
-              "batch by batch, for datasets larger than RAM) or auto (memory while they take "
-              "at most half the available RAM)")
+    return f"dataset: {import_hdf5(args.file, args.out, use_videos=args.videos)}"
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors: the command, the flag and its problem, where help is."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
-class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
-    """Each option's default after its help, lists as written on the command line."""
-
-    def _get_help_string(self, action: argparse.Action) -> str:
-        text = action.help or ""
-        default = action.default
-        shown_at_all = default is not None and default is not False and default != "" \
-            and default is not argparse.SUPPRESS
-        if action.option_strings and shown_at_all and "default" not in text:
-            shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
-            text += f" (default: {str(shown).replace('%', '%%')})"
-        return text
-
-
-def build_parser() -> argparse.ArgumentParser:
-    from de_distill import __version__
-
-    parser = _Parser(prog="de-distill", description=DESCRIPTION, formatter_class=_HelpFormatter)
-    parser.add_argument("--version", action="version", version=f"de-distill {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    def add_command(name: str, help: str) -> argparse.ArgumentParser:
-        """A command's parser: its defaults shown and its example at the end of --help."""
-        return commands.add_parser(name, help=help, description=help,
-                                   formatter_class=_HelpFormatter,
-                                   epilog=f"example:\n  {EXAMPLES[name]}")
-    demo = add_command("demo", help="the whole hindsight transfer on a small default")
-    demo.add_argument("--out", type=Path, default=Path("outputs/demo"), help="report directory")
-    demo.add_argument("--teacher", default="pretrained", help="teacher spec")
-    demo.add_argument("--episodes", type=_positive, default=200, help="teacher episodes")
-    demo.add_argument("--steps", type=_positive, default=4000, help="executor BC steps")
-    demo.add_argument("--eval-episodes", type=_positive, default=10, help="episodes per cell")
-
-    ev = add_command("eval", help="success of policies over object sets and colour pairs")
-    ev.add_argument("--policy", action="append", default=None,
-                    help="teacher spec (repeatable): scripted, pretrained, checkpoint:PATH, "
-                         "lerobot:PATH, plugin:MODULE:FACTORY")
-    _add_sweep_flags(ev, "cubes", "all", 10)
-    ev.add_argument("--condition", choices=CONDITIONS, default="none",
-                    help="scene variation of the robustness study")
-    ev.add_argument("--program", choices=tuple(PROGRAMS), default="",
-                    help="evaluate a dispatcher program instead of single pairs")
-    ev.add_argument("--videos", type=int, default=1, help="rollout videos per policy")
-
-    co = add_command("collect", help="record a teacher's episodes as a LeRobot dataset")
-    co.add_argument("--teacher", default="scripted",
-                    help="scripted | pretrained | lerobot:PATH | plugin:MODULE:FACTORY")
-    co.add_argument("--sets", type=_sets, default=_sets("cubes"),
-                    help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
-    co.add_argument("--task", type=_task, default="stack red on blue", help="task for the teacher")
-    co.add_argument("--episodes", type=_positive, default=10, help="episodes to keep")
-    co.add_argument("--out", type=Path, required=True, help="output dataset directory")
-    co.add_argument("--images", action="store_true", help="lossless PNG images instead of video")
-    co.add_argument("--vcodec", choices=VIDEO_CODECS, default="h264", help="video encoder")
-    co.add_argument("--image-size", type=_positive, default=64, help="camera resolution")
-    co.add_argument("--successful-only", action="store_true", help="keep successful episodes")
-    co.add_argument("--workers", type=_positive, default=1, help="rollout processes")
-    _add_ray_flag(co)
-    co.add_argument("--seed", type=int, default=0, help="seed of the first attempt")
-    co.add_argument("--resume", action="store_true", help="continue an interrupted collection")
-    co.add_argument("--max-attempts", type=_positive, default=None,
-                    help="give up after this many attempts (default 10 x episodes)")
-    co.add_argument("--repo-id", default="", help="LeRobot repo id stored in the dataset")
-
-    re_ = add_command("render", help="re-render a dataset through the dispatcher")
-    re_.add_argument("--input", type=Path, required=True, help="source LeRobot dataset")
-    re_.add_argument("--out", type=Path, required=True, help="output dataset directory")
-    re_.add_argument("--representation", choices=tuple(REPRESENTATIONS), default="mask+edge",
-                     help="what the executor sees per camera")
-    re_.add_argument("--backend", choices=tuple(SEGMENTERS), default="sim",
-                     help="segmentation: simulator ground truth, colour, or OWL-ViT")
-    re_.add_argument("--task", type=_any_task, default=None,
-                     help="task override, e.g. 'stack green on red'")
-    re_.add_argument("--owlvit-model", default="", help="OWL-ViT model directory")
-
-    pu = add_command("publish", help="validate a dataset, write its card, push it to the hub")
-    pu.add_argument("dataset", type=Path, help="dataset directory")
-    pu.add_argument("--repo-id", required=True, help="hub repository, USER/NAME")
-    pu.add_argument("--dry-run", action="store_true",
-                    help="validate and print the card; write and upload nothing")
-    pu.add_argument("--private", action="store_true", help="create a private repository")
-
-    ex = add_command("export", help="write a dataset as a robomimic-style HDF5 file")
-    ex.add_argument("dataset", type=Path, help="dataset directory")
-    ex.add_argument("--format", choices=("hdf5",), default="hdf5", help="file format")
-    ex.add_argument("--out", type=Path, required=True, help="output .hdf5 file")
-
-    im = add_command("import", help="read a robomimic-style HDF5 file into a LeRobot dataset")
-    im.add_argument("file", type=Path, help="HDF5 file")
-    im.add_argument("--out", type=Path, required=True, help="output dataset directory")
-    im.add_argument("--videos", action="store_true", help="store cameras as video")
-
-    tr = add_command("train", help="behaviour-clone a student on a LeRobot dataset")
-    tr.add_argument("--dataset", type=Path, required=True, help="training dataset directory")
-    tr.add_argument("--arch", choices=ARCHITECTURE_NAMES, default="executor",
-                    help="D/E executor on dispatcher views, or monolithic on RGB")
-    tr.add_argument("--out", type=Path, required=True, help="run directory")
-    tr.add_argument("--steps", type=_positive, default=3000, help="optimiser steps")
-    tr.add_argument("--batch-size", type=_positive, default=256, help="frames per step")
-    tr.add_argument("--lr", type=float, default=1e-3, help="learning rate (cosine to 0.1x)")
-    tr.add_argument("--eval-every", type=int, default=1000, help="steps between rollouts")
-    tr.add_argument("--eval-episodes", type=_positive, default=10, help="episodes per set")
-    tr.add_argument("--eval-sets", type=_sets, default=(), help="sets to evaluate on")
-    tr.add_argument("--eval-max-steps", type=_positive, default=400,
-                    help="episode length of the closed-loop checks")
-    tr.add_argument("--no-final-eval", dest="final_eval", action="store_false",
-                    help="no closed-loop check at the end (best/ keeps the last evaluated "
-                         "weights, or the final ones if none was)")
-    tr.add_argument("--dagger-rounds", type=int, default=0, help="DAgger rounds after BC")
-    tr.add_argument("--dagger-episodes", type=_positive, default=10,
-                    help="student episodes the teacher relabels per round")
-    tr.add_argument("--dagger-steps", type=_positive, default=1000,
-                    help="optimiser steps after each round")
-    tr.add_argument("--seed", type=int, default=0, help="seed of weights and batches")
-    tr.add_argument("--mixed-precision", choices=MIXED_PRECISION, default="no",
-                    help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX, slower "
-                         "without); auto: bf16 where the CPU has AMX-BF16")
-    tr.add_argument("--init-from", default="",
-                    help="start from this checkpoint's weights (RUN/best, or 'pretrained')")
-    tr.add_argument("--resume", action="store_true", help="continue from RUN/last")
-    tr.add_argument("--cache", choices=FRAME_CACHES, default="auto", help=CACHE_HELP)
-
-    ft = add_command("finetune", help="improve an executor with RL on every colour pair "
-                                         "(success-filtered self-imitation, or PPO + BC "
-                                         "regulariser)")
-    ft.add_argument("--policy", type=Path, required=True, help="executor checkpoint (RUN/best)")
-    ft.add_argument("--out", type=Path, required=True, help="run directory")
-    ft.add_argument("--algo", choices=FINETUNE_ALGORITHMS, default="self-imitation",
-                    help="self-imitation: rounds of noisy rollouts, BC on the successes and "
-                         "the BC data; ppo: PPO on a frozen encoder with a BC penalty")
-    ft.add_argument("--pairs", type=_pairs, default=_pairs("all"),
-                    help="comma-separated TOP-on-BOTTOM pairs, or 'all' for the six "
-                         "(default: all)")
-    ft.add_argument("--sets", type=_sets, default=("cubes",),
-                    help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
-    ft.add_argument("--num-envs", type=_positive, default=2, help="environment processes")
-    ft.add_argument("--lr", type=float, default=None,
-                    help="learning rate (default 1e-4 self-imitation, 3e-4 ppo)")
-    ft.add_argument("--eval-episodes", type=_positive, default=2, help="per pair and set")
-    ft.add_argument("--seed", type=int, default=0, help="seed of rollouts and updates")
-    ft.add_argument("--resume", action="store_true", help="continue from RUN/last")
-    si = ft.add_argument_group("self-imitation")
-    si.add_argument("--rounds", type=_positive, default=3, help="rollout-then-train rounds")
-    si.add_argument("--episodes", type=_positive, default=240, help="rollouts per round")
-    si.add_argument("--round-steps", type=_positive, default=1000,
-                    help="optimiser steps after each round")
-    si.add_argument("--noise", type=float, default=0.1,
-                    help="std of the velocity noise while rolling out")
-    si.add_argument("--cell-weighting", choices=CELL_WEIGHTINGS,
-                    default="uniform",
-                    help="inverse-success: a success weighs 1/(its cell's success rate)")
-    si.add_argument("--cell-sampling", choices=CELL_SAMPLINGS, default="uniform",
-                    help="failure: later rounds visit each cell in proportion to its "
-                         "failure rate so far")
-    si.add_argument("--dataset", type=Path, default=None,
-                    help="the BC dataset kept as anchor (default: the policy's run's)")
-    si.add_argument("--cache", choices=FRAME_CACHES, default="auto", help=CACHE_HELP)
-    ppo = ft.add_argument_group("ppo")
-    ppo.add_argument("--steps", type=_positive, default=100_000, help="environment steps")
-    ppo.add_argument("--bc-coef", type=float, default=1.0, help="weight of the BC regulariser")
-    ppo.add_argument("--bc-grip-weight", type=float, default=0.1,
-                     help="weight of the grip-logit error inside the BC regulariser")
-    ppo.add_argument("--eval-every", type=_positive, default=20_000, help="env steps")
-    return parser
-
-
-def _evaluate(args: argparse.Namespace) -> int:
+def _evaluate(args: argparse.Namespace) -> str:
     from de_distill.eval.evaluate import evaluate
     from de_distill.eval.report import markdown_table
     from de_distill.eval.sweep import SweepConfig
 
     out = args.out or Path("outputs/eval")
-    cfg = SweepConfig(policies=tuple(args.policy or ["scripted"]), sets=args.sets,
-                      pairs=args.pairs, episodes=args.episodes, seed=args.seed,
-                      workers=args.workers, ray=args.ray or "", condition=args.condition,
-                      program=args.program,
-                      out=str(out))
+    cfg = _config(SweepConfig, args, policies=tuple(args.policy or ["scripted"]), out=str(out))
     start = time.time()
     results = evaluate(cfg, args.videos)
-    print(f"\nsuccess per set and pair ({args.episodes} episodes per cell, "
-          f"{time.time() - start:.0f} s; results in {out})\n{markdown_table(results)}")
-    return 0
+    return (f"\nsuccess per set and pair ({args.episodes} episodes per cell, "
+            f"{time.time() - start:.0f} s; results in {out})\n{markdown_table(results)}")
 
 
-def _collect(args: argparse.Namespace) -> int:
-    from de_distill.datasets.collect import CollectConfig, collect
-
-    cfg = CollectConfig(
-        out=str(args.out), teacher=args.teacher, sets=args.sets, task=args.task,
-        episodes=args.episodes, seed=args.seed, successful_only=args.successful_only,
-        use_videos=not args.images, vcodec=args.vcodec, image_size=args.image_size,
-        workers=args.workers, ray=args.ray or "", repo_id=args.repo_id,
-        max_attempts=args.max_attempts or 0,
-        resume=args.resume,
-    )
-    print(f"dataset: {collect(cfg)}")
-    return 0
+COMMANDS: dict[str, Callable[[argparse.Namespace], str]] = {
+    "demo": _demo, "collect": _collect, "render": _render, "train": _train,
+    "finetune": _finetune, "publish": _publish, "export": _export, "import": _import,
+    "eval": _evaluate}
+"""What each command runs; each returns the lines it prints."""
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -340,83 +112,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     try:
-        if args.command == "demo":
-            from de_distill.eval.demo import DemoConfig, run_demo
-
-            table = run_demo(DemoConfig(out=str(args.out), teacher=args.teacher,
-                                        episodes=args.episodes, steps=args.steps,
-                                        eval_episodes=args.eval_episodes))
-            print(f"\n{table}\nreport: {args.out / 'report.md'}")
-            return 0
-        if args.command == "collect":
-            return _collect(args)
-        if args.command == "render":
-            from de_distill.datasets.render import RenderConfig, render_dataset
-
-            print(f"dataset: {render_dataset(RenderConfig(
-                input=str(args.input), out=str(args.out), representation=args.representation,
-                backend=args.backend, task=args.task or "", owlvit_model=args.owlvit_model))}")
-            return 0
-        if args.command == "train":
-            from de_distill.distill.bc import TrainConfig, train
-
-            run = train(TrainConfig(
-                dataset=str(args.dataset), out=str(args.out), arch=args.arch, steps=args.steps,
-                batch_size=args.batch_size, lr=args.lr, eval_every=args.eval_every,
-                eval_episodes=args.eval_episodes, eval_sets=args.eval_sets,
-                eval_max_steps=args.eval_max_steps, dagger_rounds=args.dagger_rounds,
-                dagger_episodes=args.dagger_episodes,
-                dagger_steps=args.dagger_steps, seed=args.seed,
-                mixed_precision=args.mixed_precision, init_from=args.init_from,
-                resume=args.resume, final_eval=args.final_eval, cache=args.cache))
-            print(f"run: {run} (best policy in {run / 'best'})")
-            return 0
-        if args.command == "finetune":
-            lr = {} if args.lr is None else {"lr": args.lr}
-            if args.algo == "ppo":
-                from de_distill.distill.ppo import FinetuneConfig, finetune
-
-                run = finetune(FinetuneConfig(
-                    policy=str(args.policy), out=str(args.out), pairs=args.pairs,
-                    sets=args.sets, steps=args.steps, num_envs=args.num_envs,
-                    bc_coef=args.bc_coef, bc_grip_weight=args.bc_grip_weight,
-                    eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                    seed=args.seed, resume=args.resume, **lr))
-            else:
-                from de_distill.distill.self_imitation import SelfImitationConfig, self_imitate
-
-                run = self_imitate(SelfImitationConfig(
-                    policy=str(args.policy), out=str(args.out),
-                    dataset=str(args.dataset or ""), pairs=args.pairs, sets=args.sets,
-                    rounds=args.rounds, episodes=args.episodes, steps=args.round_steps,
-                    noise=args.noise, cell_weighting=args.cell_weighting,
-                    cell_sampling=args.cell_sampling, cache=args.cache,
-                    num_envs=args.num_envs,
-                    eval_episodes=args.eval_episodes, seed=args.seed, resume=args.resume,
-                    **lr))
-            print(f"run: {run} (best policy in {run / 'best'})")
-            return 0
-        if args.command == "publish":
-            from de_distill.datasets.publish import publish
-
-            card = publish(args.dataset, args.repo_id, dry_run=args.dry_run, private=args.private)
-            if args.dry_run:
-                print(f"{card}\ndry run: nothing written or uploaded; the card above would go "
-                      f"to {args.dataset / 'README.md'} and {args.repo_id} on the hub")
-            else:
-                print(f"card: {args.dataset / 'README.md'}; pushed to {args.repo_id}")
-            return 0
-        if args.command == "export":
-            from de_distill.datasets.hdf5 import export_hdf5
-
-            print(f"hdf5: {export_hdf5(args.dataset, args.out)}")
-            return 0
-        if args.command == "import":
-            from de_distill.datasets.hdf5 import import_hdf5
-
-            print(f"dataset: {import_hdf5(args.file, args.out, use_videos=args.videos)}")
-            return 0
-        return _evaluate(args)
+        print(COMMANDS[args.command](args))
+        return 0
     except KeyboardInterrupt:
         print(f"de-distill {args.command}: interrupted", file=sys.stderr)
         return 130

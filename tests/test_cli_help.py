@@ -42,3 +42,29 @@ def test_every_command_help_shows_defaults_and_an_example(command, capsys):
                 and default is not False and "default" not in (action.help or ""):
             shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
             assert f"(default: {shown})" in text, action.option_strings
+
+
+def _fields(*classes) -> set[str]:
+    import dataclasses
+
+    return {f.name for cls in classes for f in dataclasses.fields(cls)}
+
+
+def test_every_flag_reaches_its_commands_config():
+    """The CLI fills configs from the flags named as their fields: a flag no field takes and
+    no command reads by hand would be silently ignored."""
+    from de_distill.datasets.collect import CollectConfig
+    from de_distill.datasets.render import RenderConfig
+    from de_distill.distill.bc import TrainConfig
+    from de_distill.distill.ppo import FinetuneConfig
+    from de_distill.distill.self_imitation import SelfImitationConfig
+    from de_distill.eval.demo import DemoConfig
+    from de_distill.eval.sweep import SweepConfig
+
+    fields = {"demo": _fields(DemoConfig), "collect": _fields(CollectConfig) | {"images"},
+              "render": _fields(RenderConfig), "train": _fields(TrainConfig),
+              "finetune": _fields(FinetuneConfig, SelfImitationConfig) | {"algo", "round_steps"},
+              "eval": _fields(SweepConfig) | {"policy", "videos"}}
+    for command, taken in fields.items():
+        flags = {a.dest for a in _subparser(command)._actions if a.dest != "help"}
+        assert flags - taken == set(), command
