@@ -27,9 +27,7 @@ import pyarrow.parquet as pq
 
 from de_distill.datasets.features import LEROBOT_COLUMNS
 from de_distill.datasets.lerobot_internals import (
-    DEFAULT_QUANTILES,
     LeRobotDatasetWriter,
-    RunningQuantileStats,
     VideoEncoderConfig,
     auto_downsample_height_width,
     compute_episode_stats,
@@ -38,6 +36,7 @@ from de_distill.datasets.lerobot_internals import (
     get_hf_features_from_features,
     get_video_duration_in_s,
     sample_indices,
+    uint8_statistics,
     update_chunk_file_indices,
     write_info,
 )
@@ -87,22 +86,7 @@ def image_stats(frames: np.ndarray) -> dict[str, np.ndarray]:
                        for f in frames[sample_indices(len(frames))]])
     channels = sample.shape[1]
     counts = np.stack([np.bincount(sample[:, c].ravel(), minlength=256) for c in range(channels)])
-    values = np.arange(256, dtype=np.float32)
-    present = counts > 0
-    low = np.array([values[row].min() for row in present])
-    high = np.array([values[row].max() for row in present])
-    running = RunningQuantileStats(quantile_list=DEFAULT_QUANTILES)
-    running._count = int(counts[0].sum())
-    running._mean = (counts @ values.astype(np.float64) / running._count).astype(np.float32)
-    running._mean_of_squares = (counts @ values.astype(np.float64) ** 2
-                                / running._count).astype(np.float32)
-    running._min, running._max = low, high
-    # LeRobot's edges exactly: float32 bounds, so its +-1e-10 margin rounds the same way
-    running._bin_edges = [np.linspace(lo - 1e-10, hi + 1e-10, running._num_quantile_bins + 1)
-                          for lo, hi in zip(low, high, strict=True)]
-    running._histograms = [np.histogram(values, bins=edges, weights=row)[0]
-                           for edges, row in zip(running._bin_edges, counts, strict=True)]
-    stats = running.get_statistics()
+    stats = uint8_statistics(counts)
     stats["count"] = np.array([len(sample)])
     return {k: v if k == "count" else v.reshape(channels, 1, 1) / 255.0
             for k, v in stats.items()}
