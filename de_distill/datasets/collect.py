@@ -166,7 +166,11 @@ def _check_resume(cfg: CollectConfig, staging: Staging) -> None:
 
 @writes_output("collect", lambda cfg, *_, **__: cfg.out)
 def collect(cfg: CollectConfig, progress: bool = True) -> Path:
-    """Collect ``cfg.episodes`` episodes into a LeRobot dataset at ``cfg.out``."""
+    """Collect ``cfg.episodes`` episodes into a LeRobot dataset at ``cfg.out``.
+
+    One function: the resume check, the workers and the writer loop read in the order they
+    run.
+    """
     cfg.validate()
     out = Path(cfg.out)
     if is_dataset(out):

@@ -129,7 +129,11 @@ def _initial_policy(path: Path, expected: ExecutorConfig) -> ExecutorPolicy:
 
 @writes_output("train", lambda cfg, *_, **__: cfg.out)
 def train(cfg: TrainConfig, progress: bool = True) -> Path:
-    """Run behaviour cloning; returns the run directory (best policy in ``best/``)."""
+    """Run behaviour cloning; returns the run directory (best policy in ``best/``).
+
+    One function on purpose, as CleanRL writes its loops: set-up, resume, the loop and its
+    checkpoints read top to bottom in the order they run.
+    """
     from torch.utils.tensorboard import SummaryWriter
 
     if cfg.arch not in ARCHITECTURE_NAMES:

@@ -140,7 +140,11 @@ def _true_next(obs: dict[str, np.ndarray], done: np.ndarray,
 
 @writes_output("finetune", lambda cfg, *_, **__: cfg.out)
 def finetune(cfg: FinetuneConfig, progress: bool = True) -> Path:
-    """Fine-tune ``cfg.policy`` with PPO; returns the run directory (best in ``best/``)."""
+    """Fine-tune ``cfg.policy`` with PPO; returns the run directory (best in ``best/``).
+
+    One function on purpose, as CleanRL writes its loops: set-up, resume, the loop and its
+    checkpoints read top to bottom in the order they run.
+    """
     from torch.utils.tensorboard import SummaryWriter
 
     run = Path(cfg.out)

@@ -28,6 +28,7 @@ from de_distill.datasets.features import camera_key
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.staging import write_npz
 from de_distill.distill.batches import frame_batch
+from de_distill.distill.cell_weighting import cell_counts, failure_probabilities, success_weights
 from de_distill.distill.checkpoints import load_optimizer, load_run_executor, save_checkpoint
 from de_distill.distill.choices import CELL_SAMPLINGS, CELL_WEIGHTINGS
 from de_distill.distill.evaluation import evaluate_pairs, mean_success
@@ -75,7 +76,8 @@ class SelfImitationConfig:
     cell_sampling: str = "uniform"
     """Which (set, pair) cells the rollouts visit: ``uniform``, or ``failure`` - after the
     first round, each cell in proportion to its failure rate so far (see
-    :func:`failure_probabilities`), so that the rollouts go where successes are missing."""
+    ``cell_weighting.failure_probabilities``), so that the rollouts go where successes are
+    missing."""
     lr: float = 1e-4
     """AdamW learning rate (constant)."""
     weight_decay: float = 1e-4
@@ -108,35 +110,6 @@ class SelfImitationConfig:
 def successful_episodes(frames: list[list[tuple]], success: list[bool]) -> list[list[tuple]]:
     """The episodes whose return (success) is 1: RWR's weights for a 0/1 return."""
     return [episode for episode, won in zip(frames, success, strict=True) if won]
-
-
-def cell_counts(cells, episode_cell: np.ndarray,
-                episode_success: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Successes and episodes of each of ``cells`` among the rollouts (``episode_cell``,
-    ``episode_success``)."""
-    visits = np.asarray(episode_cell)[None, :] == np.asarray(cells)[:, None]
-    return (visits & episode_success).sum(1), visits.sum(1)
-
-
-def success_weights(frame_cell: np.ndarray, episode_cell: np.ndarray,
-                    episode_success: np.ndarray) -> np.ndarray:
-    """``inverse-success`` weights of one round's kept frames, mean 1: 1/p of their cell."""
-    if len(frame_cell) == 0:
-        return np.zeros(0)
-    cells = np.unique(episode_cell)
-    successes, episodes = cell_counts(cells, episode_cell, episode_success)
-    weights = 1.0 / (successes / episodes)[np.searchsorted(cells, frame_cell)]
-    return weights / weights.mean()
-
-
-def failure_probabilities(cells: list[str], episode_cell: np.ndarray,
-                          episode_success: np.ndarray) -> dict[str, float]:
-    """``failure`` rollout probabilities: each cell's in proportion to 1 - p, p = (s + 1) /
-    (n + 2) its success rate over the rollouts so far (Laplace-smoothed: an unvisited cell
-    counts as 1/2, and no cell's probability is 0)."""
-    successes, episodes = cell_counts(cells, episode_cell, episode_success)
-    failure = 1 - (successes + 1) / (episodes + 2)
-    return dict(zip(cells, (failure / failure.sum()).tolist(), strict=True))
 
 
 @torch.no_grad()
@@ -233,7 +206,11 @@ def _anchor_dataset(cfg: SelfImitationConfig) -> str:
 
 @writes_output("finetune", lambda cfg, *_, **__: cfg.out)
 def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
-    """Fine-tune ``cfg.policy`` by self-imitation; returns the run directory (``best/``)."""
+    """Fine-tune ``cfg.policy`` by self-imitation; returns the run directory (``best/``).
+
+    One function on purpose, as CleanRL writes its loops: set-up, resume, the loop and its
+    checkpoints read top to bottom in the order they run.
+    """
     from torch.utils.tensorboard import SummaryWriter
 
     if cfg.noise < 0:

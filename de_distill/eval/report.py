@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -81,10 +82,11 @@ def heatmaps(out: Path, results: list[CellResult]) -> list[Path]:
             ax.set_title(object_set, fontsize=9)
             ax.set_xlabel("bottom", fontsize=7)
             ax.set_ylabel("top", fontsize=7)
-        fig.suptitle(policy, fontsize=9)
+        # the full policy name, wrapped to the figure's width (checkpoint:PATH can be long)
+        fig.suptitle(textwrap.fill(policy, max(24, int(12 * fig.get_figwidth()))), fontsize=9)
         fig.tight_layout()
         path = out / f"heatmap_{slug(policy)}.png"
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, bbox_inches="tight")
         plt.close(fig)
         paths.append(path)
     return paths
@@ -104,8 +106,9 @@ def comparison_plot(out: Path, results: list[CellResult]) -> Path:
     fig, ax = plt.subplots(figsize=(max(4.0, 1.5 + 1.1 * len(sets)), 3.2 + 0.25 * len(policies)))
     width = 0.8 / len(policies)
     for k, policy in enumerate(policies):
-        means = [np.mean([c.rate for c in results if c.policy == policy and c.object_set == s])
+        cells = [[c.rate for c in results if c.policy == policy and c.object_set == s]
                  for s in sets]
+        means = [np.mean(rates) if rates else np.nan for rates in cells]  # no bar: not run
         ax.bar(np.arange(len(sets)) + k * width, means, width, label=policy)
     ax.set_xticks(np.arange(len(sets)) + 0.4 - width / 2, sets)
     ax.set_ylim(0, 1)

@@ -9,13 +9,12 @@ from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.distill import ExecutorConfig, ExecutorPolicy
+from de_distill.distill.cell_weighting import failure_probabilities, success_weights
 from de_distill.distill.policy_teacher import load_policy
 from de_distill.distill.self_imitation import (
     SelfImitationConfig,
     explore,
-    failure_probabilities,
     self_imitate,
-    success_weights,
     successful_episodes,
 )
 
