@@ -9,6 +9,7 @@ from typing import NoReturn
 
 from de_distill.datasets.recording import VIDEO_CODECS
 from de_distill.dispatcher import SEGMENTERS
+from de_distill.dispatcher.filters import EDGE_METHODS
 from de_distill.dispatcher.programs import PROGRAMS
 from de_distill.dispatcher.representations import REPRESENTATIONS
 from de_distill.distill.choices import (
@@ -206,6 +207,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="what the executor sees per camera")
     re_.add_argument("--backend", choices=tuple(SEGMENTERS), default="sim",
                      help="segmentation: simulator ground truth, colour, or OWL-ViT")
+    re_.add_argument("--edges", choices=EDGE_METHODS, default="canny",
+                     help="edge channel: canny of the whole image, or silhouette: outlines of "
+                          "the foreground only (no background texture; sim or color backend)")
     re_.add_argument("--task", type=_any_task, default=None,
                      help="task override, e.g. 'stack green on red'")
     re_.add_argument("--owlvit-model", default="", help="OWL-ViT model directory")

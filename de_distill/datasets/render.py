@@ -12,11 +12,16 @@ from de_distill.datasets.features import IMAGE_PREFIX, LEROBOT_COLUMNS, PHYSICS,
 from de_distill.datasets.reading import camera_frames, open_dataset, read_episode
 from de_distill.datasets.recording import BackgroundDatasetWriter, is_dataset, read_metadata
 from de_distill.dispatcher import Dispatcher, make_segmenter, parse_task
+from de_distill.dispatcher.filters import EDGE_METHODS
 from de_distill.dispatcher.representations import check_representation
+from de_distill.dispatcher.segmentation import estimate_empty
 from de_distill.locking import writes_output
 from de_distill.sim.arena import SceneLayout
 from de_distill.sim.objects import object_spec
 from de_distill.sim.scene import Scene
+
+MIN_EPISODES_FOR_EMPTY = 10
+"""Episodes the per-pixel median of the empty workspace needs (objects must have moved)."""
 
 
 @dataclass
@@ -31,6 +36,10 @@ class RenderConfig:
     """Executor input representation."""
     backend: str = "sim"
     """Segmentation backend: ``sim`` (our recordings), ``color`` or ``owlvit`` (any RGB)."""
+    edges: str = "canny"
+    """Edge channel: ``canny`` of the whole image, or ``silhouette``, the outlines of the
+    foreground only (sim: from the physics; color: against the empty workspace, estimated as
+    the per-pixel median over the dataset's episodes - one camera set-up per dataset)."""
     task: str = ""
     """Task override; empty: each episode's own task."""
     owlvit_model: str = ""
@@ -60,11 +69,22 @@ class DatasetRenderer:
                              "--backend color or owlvit")
         if cfg.backend == "owlvit" and not cfg.owlvit_model:
             raise ValueError("--backend owlvit needs --owlvit-model DIR (a model directory)")
+        if cfg.edges not in EDGE_METHODS:
+            raise ValueError(f"unknown --edges {cfg.edges!r}; choose from "
+                             f"{', '.join(EDGE_METHODS)}")
+        if cfg.edges == "silhouette" and cfg.backend not in ("sim", "color"):
+            raise ValueError(f"--edges silhouette needs the sim or color backend, which can tell "
+                             f"the foreground from the background; {cfg.backend} cannot")
         self.override = parse_task(cfg.task) if cfg.task else None
+        kwargs: dict = {"model": cfg.owlvit_model} if cfg.backend == "owlvit" else {}
+        if cfg.backend == "color" and cfg.edges == "silhouette":
+            if self.source.num_episodes < MIN_EPISODES_FOR_EMPTY:
+                raise ValueError(f"--backend color --edges silhouette estimates the empty "
+                                 f"workspace from at least {MIN_EPISODES_FOR_EMPTY} episodes; "
+                                 f"{cfg.input} has {self.source.num_episodes}: use --edges canny")
+            kwargs["empty"] = self._empty_workspace()
         self._dispatcher = None if cfg.backend == "sim" else Dispatcher(
-            make_segmenter(cfg.backend, **({"model": cfg.owlvit_model}
-                                           if cfg.backend == "owlvit" else {})),
-            cfg.representation)
+            make_segmenter(cfg.backend, **kwargs), cfg.representation, cfg.edges)
         self._scenes: dict[SceneLayout, Scene] = {}
         features = {k: dict(v) for k, v in self.source.meta.features.items()
                     if k not in LEROBOT_COLUMNS}
@@ -75,6 +95,17 @@ class DatasetRenderer:
         self.features = features
         self.carried = [k for k in features if not k.startswith(IMAGE_PREFIX)]
 
+    def _empty_workspace(self, episodes: int = 40, per_episode: int = 5) -> dict[str, np.ndarray]:
+        """Per camera, the median of frames spread over up to ``episodes`` episodes."""
+        picked = np.unique(np.linspace(0, self.source.num_episodes - 1, episodes).round())
+        frames: dict[str, list[np.ndarray]] = {cam: [] for cam in self.cameras}
+        for ep in picked.astype(int):
+            images = camera_frames(read_episode(self.source, int(ep)))
+            for cam in self.cameras:
+                steps = np.linspace(0, len(images[cam]) - 1, per_episode).round().astype(int)
+                frames[cam].extend(images[cam][steps])
+        return {cam: estimate_empty(f) for cam, f in frames.items()}
+
     def _dispatcher_for(self, episode: int) -> Dispatcher:
         if self._dispatcher is not None:
             return self._dispatcher
@@ -84,7 +115,7 @@ class DatasetRenderer:
             size = int(self.features[IMAGE_PREFIX + self.cameras[0]]["shape"][0])
             self._scenes[layout] = Scene(layout, size)
         return Dispatcher(make_segmenter("sim", scene=self._scenes[layout]),
-                          self.cfg.representation)
+                          self.cfg.representation, self.cfg.edges)
 
     def run(self, progress: bool = True) -> Path:
         cfg, source = self.cfg, self.source
@@ -114,7 +145,8 @@ class DatasetRenderer:
                 bar.update(len(data["timestamp"]))
             return writer.finish({
                 "derived_from": str(Path(cfg.input).resolve()), "backend": cfg.backend,
-                "representation": cfg.representation, "task_override": cfg.task or None,
+                "representation": cfg.representation, "edges": cfg.edges,
+                "task_override": cfg.task or None,
                 "source": {k: v for k, v in self.recorded.items() if k != "episodes"},
             })
         finally:

@@ -6,10 +6,11 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from de_distill.dispatcher.filters import edge_filter
+from de_distill.dispatcher.filters import EDGE_METHODS, edge_filter, silhouette_filter
 from de_distill.dispatcher.parsing import ExecutorCall, parse_task
 from de_distill.dispatcher.representations import REPRESENTATIONS, check_representation, pack_view
-from de_distill.dispatcher.segmentation import Segmenter
+from de_distill.dispatcher.segmentation import Segmenter, make_segmenter
+from de_distill.sim.scene import Scene
 
 
 class Dispatcher:
@@ -17,6 +18,9 @@ class Dispatcher:
 
     def __init__(self, segmenter: Segmenter, representation: str = "mask+edge",
                  edge_method: str = "canny") -> None:
+        if edge_method not in EDGE_METHODS:
+            raise ValueError(f"unknown --edges {edge_method!r}; choose from "
+                             f"{', '.join(EDGE_METHODS)}")
         self.segmenter = segmenter
         self.representation = check_representation(representation)
         self.edge_method = edge_method
@@ -31,10 +35,26 @@ class Dispatcher:
         """Per camera, the packed uint8 (H, W, 3) executor input for the current task."""
         if self.call is None:
             raise RuntimeError("call set_task() before views()")
-        masks = self.segmenter.segment(images, self.call.args, physics)
         with_edges = REPRESENTATIONS[self.representation][1]
-        return {
-            cam: pack_view(self.representation, masks[cam],
-                           edge_filter(rgb, self.edge_method) if with_edges else None)
-            for cam, rgb in images.items()
-        }
+        if with_edges and self.edge_method == "silhouette":
+            masks, foreground = self.segmenter.segment_foreground(images, self.call.args,
+                                                                  physics)
+            edges = {cam: silhouette_filter(labels) for cam, labels in foreground.items()}
+        else:
+            masks = self.segmenter.segment(images, self.call.args, physics)
+            edges = {cam: edge_filter(rgb, self.edge_method) if with_edges else None
+                     for cam, rgb in images.items()}
+        return {cam: pack_view(self.representation, masks[cam], edges[cam]) for cam in images}
+
+
+def scene_dispatcher(scene: Scene, backend: str, representation: str, edge_method: str,
+                     cameras: tuple[str, ...]) -> Dispatcher:
+    """The dispatcher of a policy acting in the simulator's ``scene``: the sim backend reads
+    its physics; the colour backend, for silhouette edges, first takes one image of the empty
+    workspace per camera - a fixed camera's calibration shot, no physics after that."""
+    if backend == "sim":
+        return Dispatcher(make_segmenter("sim", scene=scene), representation, edge_method)
+    kwargs = {}
+    if backend == "color" and edge_method == "silhouette":
+        kwargs["empty"] = scene.render_empty(cameras)
+    return Dispatcher(make_segmenter(backend, **kwargs), representation, edge_method)

@@ -7,6 +7,11 @@ import numpy as np
 
 POINTER_SIZE = 5
 """Side of the pointer blob (pixels)."""
+_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+EDGE_METHODS = ("canny", "sobel", "silhouette")
+"""How the edge channel is made: ``canny`` / ``sobel`` of the whole image (texture and
+background included), or ``silhouette``: the outlines of the foreground (objects, gripper)
+from the segmenter, which no background can change."""
 
 
 def mask_filter(mask: np.ndarray) -> np.ndarray:
@@ -24,7 +29,16 @@ def edge_filter(rgb: np.ndarray, method: str = "canny") -> np.ndarray:
         gy = cv2.Sobel(gray, cv2.CV_16S, 0, 1, ksize=3)
         magnitude = cv2.addWeighted(cv2.convertScaleAbs(gx), 0.5, cv2.convertScaleAbs(gy), 0.5, 0)
         return (magnitude >= 40).astype(np.uint8) * 255
-    raise ValueError(f"unknown edge method {method!r}; choose from canny, sobel")
+    raise ValueError(f"unknown edge method {method!r} for an image; choose from canny, sobel "
+                     "(silhouette edges come from the segmenter's foreground)")
+
+
+def silhouette_filter(labels: np.ndarray) -> np.ndarray:
+    """Outlines of a foreground map (uint8 (H, W), 0 background, one label per thing):
+    0/255, on every foreground pixel with a 4-neighbour of another label."""
+    # a neighbour differs <=> max != min over the pixel and its 4 neighbours
+    spread = cv2.morphologyEx(labels, cv2.MORPH_GRADIENT, _CROSS)
+    return cv2.bitwise_and(cv2.compare(spread, 0, cv2.CMP_GT), cv2.compare(labels, 0, cv2.CMP_GT))
 
 
 def pointer_filter(mask: np.ndarray) -> np.ndarray:

@@ -8,10 +8,13 @@ from collections.abc import Callable, Mapping, Sequence
 import cv2
 import numpy as np
 
-from de_distill.sim.scene import Scene
+from de_distill.sim.scene import GRIPPER_LABEL, Scene
 
 Masks = dict[str, np.ndarray]
 """Per camera, a bool array (n_queries, H, W): one mask per queried object."""
+Foreground = dict[str, np.ndarray]
+"""Per camera, uint8 (H, W): 0 on the background (basket, ground, anything behind), one
+label per object and ``GRIPPER_LABEL`` on the gripper or anything else in front of it."""
 
 
 class Segmenter(abc.ABC):
@@ -27,6 +30,12 @@ class Segmenter(abc.ABC):
         physics: np.ndarray | None = None,
     ) -> Masks:
         """Masks of ``queries`` in each RGB image (uint8, (H, W, 3)); ``physics`` if known."""
+
+    def segment_foreground(self, images: Mapping[str, np.ndarray], queries: Sequence[str],
+                           physics: np.ndarray | None = None) -> tuple[Masks, Foreground]:
+        """``segment``'s masks and the foreground maps of the same images."""
+        raise ValueError(f"the {self.name} backend cannot tell the foreground from the "
+                         "background; use --edges canny, or the sim or color backend")
 
 
 SEGMENTERS: dict[str, Callable[..., Segmenter]] = {}
@@ -63,6 +72,9 @@ _HUE_SHIFT = 10
 # Shifting every hue by _HUE_SHIFT makes each interval contiguous: one inRange per colour.
 _SHIFT_LUT = np.stack([(np.arange(256) + _HUE_SHIFT) % 180, np.arange(256), np.arange(256)],
                       axis=-1).astype(np.uint8)[None]
+_HUE_LABEL = np.zeros(256, dtype=np.uint8)  # shifted hue -> 1 + index in HUE_RANGES, or 0
+for _k, (_lo, _hi) in enumerate(HUE_RANGES.values()):
+    _HUE_LABEL[_lo + _HUE_SHIFT: _hi + _HUE_SHIFT + 1] = _k + 1
 
 
 @register_segmenter("color")
@@ -75,7 +87,8 @@ class ColorSegmenter(Segmenter):
     name = "color"
 
     def __init__(self, min_saturation: int = 120, min_value: int = 40,
-                 median_filter: int = 3) -> None:
+                 median_filter: int = 3, empty: Mapping[str, np.ndarray] | None = None,
+                 foreground_threshold: int = 40) -> None:
         self.min_saturation = min_saturation
         """Pixels less saturated than this (grey basket, dark gripper) are background."""
         self.min_value = min_value
@@ -83,28 +96,84 @@ class ColorSegmenter(Segmenter):
         self.median_filter = median_filter
         """Odd side of the median filter smoothing each mask (0: none); it removes the
         fringe that 4:2:0 video smears around coloured objects."""
+        self.empty = dict(empty) if empty is not None else None
+        """Per camera, an RGB image of the empty workspace (``Scene.render_empty``, or
+        ``estimate_empty`` over a dataset): with it, only pixels that differ from it are
+        foreground, and object masks are confined to the foreground, so no wall or floor
+        of an object's colour becomes the object."""
+        self.foreground_threshold = foreground_threshold
+        """A pixel is foreground when a channel differs from the empty image by more."""
 
-    def segment(self, images, queries, physics=None) -> Masks:
+    def _majority(self, mask: np.ndarray) -> np.ndarray:
+        """Median filter of a 0/255 mask (the majority vote of each window), as bool."""
+        if not self.median_filter:
+            return mask > 0
+        n = self.median_filter
+        votes = cv2.boxFilter(mask // 255, -1, (n, n), normalize=False,
+                              borderType=cv2.BORDER_REPLICATE)
+        return votes > (n * n) // 2
+
+    def _hue_masks(self, hsv: np.ndarray, colours: Sequence[str]) -> np.ndarray:
+        masks = np.zeros((len(colours), *hsv.shape[:2]), dtype=bool)
+        for k, q in enumerate(colours):
+            lo, hi = HUE_RANGES[q]
+            masks[k] = self._majority(cv2.inRange(
+                hsv, (lo + _HUE_SHIFT, self.min_saturation, self.min_value),
+                (hi + _HUE_SHIFT, 255, 255)))
+        return masks
+
+    def _hue_labels(self, hsv: np.ndarray) -> np.ndarray:
+        """uint8 (H, W): k+1 where the pixel has the k-th colour of ``HUE_RANGES``, else 0
+        (one look-up and a 3x3 median instead of a mask per colour)."""
+        colourful = cv2.inRange(hsv, (0, self.min_saturation, self.min_value), (255, 255, 255))
+        labels = cv2.LUT(np.ascontiguousarray(hsv[..., 0]), _HUE_LABEL)
+        return cv2.medianBlur(cv2.bitwise_and(labels, labels, mask=colourful), 3)
+
+    def _foreground_mask(self, cam: str, rgb: np.ndarray) -> np.ndarray:
+        if self.empty is None or cam not in self.empty:
+            raise ValueError(f"the color backend needs an image of the empty workspace for "
+                             f"camera {cam!r} to tell the foreground from the background")
+        diff = cv2.absdiff(np.ascontiguousarray(rgb), np.ascontiguousarray(self.empty[cam]))
+        t = self.foreground_threshold
+        return self._majority(255 - cv2.inRange(diff, (0, 0, 0), (t, t, t)))  # any channel > t
+
+    def _check(self, queries: Sequence[str]) -> None:
         for q in queries:
             if q not in HUE_RANGES:
                 raise ValueError(f"colour backend knows {', '.join(HUE_RANGES)}, not {q!r}")
+
+    def segment(self, images, queries, physics=None) -> Masks:
+        self._check(queries)
         out = {}
         for cam, rgb in images.items():
-            hsv = cv2.LUT(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV), _SHIFT_LUT)
-            masks = np.zeros((len(queries), *rgb.shape[:2]), dtype=bool)
-            for k, q in enumerate(queries):
-                lo, hi = HUE_RANGES[q]
-                mask = cv2.inRange(hsv, (lo + _HUE_SHIFT, self.min_saturation, self.min_value),
-                                   (hi + _HUE_SHIFT, 255, 255))
-                if self.median_filter:  # median of a binary mask = majority vote of the window
-                    n = self.median_filter
-                    votes = cv2.boxFilter(mask // 255, -1, (n, n), normalize=False,
-                                          borderType=cv2.BORDER_REPLICATE)
-                    masks[k] = votes > (n * n) // 2
-                else:
-                    masks[k] = mask > 0
+            masks = self._hue_masks(_hsv(rgb), queries)
+            if self.empty is not None:
+                masks &= self._foreground_mask(cam, rgb)[None]
             out[cam] = masks
         return out
+
+    def segment_foreground(self, images, queries, physics=None) -> tuple[Masks, Foreground]:
+        self._check(queries)
+        masks, foreground = {}, {}
+        for cam, rgb in images.items():
+            hsv, front = _hsv(rgb), self._foreground_mask(cam, rgb)
+            masks[cam] = self._hue_masks(hsv, queries) & front[None]
+            labels = self._hue_labels(hsv)
+            labels[labels == 0] = GRIPPER_LABEL  # in front, but of no object colour
+            labels[~front] = 0
+            foreground[cam] = labels
+        return masks, foreground
+
+
+def _hsv(rgb: np.ndarray) -> np.ndarray:
+    """HSV with every hue shifted by ``_HUE_SHIFT`` (see ``_SHIFT_LUT``)."""
+    return cv2.LUT(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV), _SHIFT_LUT)
+
+
+def estimate_empty(frames: Sequence[np.ndarray]) -> np.ndarray:
+    """The empty workspace as a fixed camera sees it: the per-pixel median of frames from
+    many episodes (objects and gripper move between them; the background does not)."""
+    return np.median(np.stack(frames), axis=0).astype(np.uint8)
 
 
 @register_segmenter("sim")
@@ -117,6 +186,9 @@ class SimSegmenter(Segmenter):
         self.scene = scene
 
     def segment(self, images, queries, physics=None) -> Masks:
+        return self.segment_foreground(images, queries, physics)[0]
+
+    def segment_foreground(self, images, queries, physics=None) -> tuple[Masks, Foreground]:
         if physics is None:
             raise ValueError("the sim backend needs the physics state of each frame; "
                              "use the color or owlvit backend for datasets without it")
@@ -125,9 +197,9 @@ class SimSegmenter(Segmenter):
             raise ValueError(f"objects {unknown} are not in this scene "
                              f"({', '.join(self.scene.object_names)})")
         self.scene.set_state(physics)
-        labels = self.scene.segmentation(tuple(images))
+        labels = self.scene.foreground(tuple(images))  # one render: masks and foreground
         ids = np.array([self.scene.object_names.index(q) + 1 for q in queries])
-        return {cam: lab[None] == ids[:, None, None] for cam, lab in labels.items()}
+        return {cam: lab[None] == ids[:, None, None] for cam, lab in labels.items()}, labels
 
 
 @register_segmenter("owlvit")

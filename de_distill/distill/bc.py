@@ -160,7 +160,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     policy_cfg = config_cls(cameras=cameras, image_size=size, channels=tuple(cfg.channels),
                             trained_task=task.text, optimizer_lr=cfg.lr,
                             **({"representation": representation,
-                                "backend": cfg.backend or meta.get("backend", "sim")}
+                                "backend": cfg.backend or meta.get("backend", "sim"),
+                                "edge_method": meta.get("edges", "canny")}
                                if cfg.arch == "executor" else {}))
     torch.manual_seed(cfg.seed)
     if cfg.init_from:

@@ -33,6 +33,9 @@ class ExecutorConfig(PreTrainedConfig):
     """Dispatcher representation the executor was trained on (``rgb``: no dispatcher)."""
     backend: str = "sim"
     """Dispatcher segmentation backend used when the policy acts in the simulator."""
+    edge_method: str = "canny"
+    """How the dispatcher made the edge channel the executor was trained on (``canny``,
+    ``sobel`` or ``silhouette``; checkpoints from before the option are ``canny``)."""
     trained_task: str = "stack red on blue"
     """Task of the episodes it was trained on."""
     grip_sampling: bool = True

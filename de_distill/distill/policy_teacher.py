@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from de_distill.dispatcher import Dispatcher, make_segmenter
+from de_distill.dispatcher import Dispatcher, make_segmenter, scene_dispatcher
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.task import StackTask
@@ -42,13 +42,16 @@ class StudentTeacher(Teacher):
         self.policy.reset()
         if not self.uses_dispatcher:
             return
-        if self.backend == "sim":
-            if self._env is None:
-                raise RuntimeError("an executor with the sim backend needs bind(env)")
-            segmenter = make_segmenter("sim", scene=self._env.scene)
+        cfg = self.policy.config
+        if self._env is None:
+            if self.backend == "sim" or cfg.edge_method == "silhouette":
+                raise RuntimeError(f"an executor with the {self.backend} backend and "
+                                   f"{cfg.edge_method} edges needs bind(env)")
+            self._dispatcher = Dispatcher(make_segmenter(self.backend), cfg.representation)
         else:
-            segmenter = make_segmenter(self.backend)
-        self._dispatcher = Dispatcher(segmenter, self.policy.config.representation)
+            self._dispatcher = scene_dispatcher(self._env.scene, self.backend,
+                                                cfg.representation, cfg.edge_method,
+                                                tuple(cfg.cameras))
         self._dispatcher.set_task(task.text)
 
     def inputs(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

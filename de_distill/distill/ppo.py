@@ -168,6 +168,7 @@ def finetune(cfg: FinetuneConfig, progress: bool = True) -> Path:
     envs = make_vector_env(cfg.num_envs, pairs=cfg.pairs, sets=cfg.sets,
                            representation=policy.config.representation,
                            backend=policy.config.backend, cameras=policy.config.cameras,
+                           edge_method=policy.config.edge_method,
                            image_size=policy.config.image_size, max_steps=cfg.max_steps)
     n, t_len = cfg.num_envs, cfg.rollout_steps
     obs, _ = envs.reset(seed=cfg.seed + step)

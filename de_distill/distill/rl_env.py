@@ -19,7 +19,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from de_distill.dispatcher import Dispatcher, make_segmenter
+from de_distill.dispatcher import Dispatcher, scene_dispatcher
 from de_distill.parallel import die_with_parent
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
@@ -118,9 +118,10 @@ class DispatcherObservation(gym.Wrapper):
     """Replace RGB cameras (and the physics state) by the dispatcher's views of the task."""
 
     def __init__(self, env: gym.Env, representation: str = "mask+edge", backend: str = "sim",
-                 cameras: Sequence[str] = CAMERA_NAMES) -> None:
+                 cameras: Sequence[str] = CAMERA_NAMES, edge_method: str = "canny") -> None:
         super().__init__(env)
         self.representation, self.backend, self.cameras = representation, backend, tuple(cameras)
+        self.edge_method = edge_method
         self._dispatcher: Dispatcher | None = None
         size = env.unwrapped.config.image_size
         spaces = {k: v for k, v in env.observation_space.spaces.items()
@@ -136,8 +137,8 @@ class DispatcherObservation(gym.Wrapper):
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
         base: RGBStackingEnv = self.env.unwrapped
-        kwargs = {"scene": base.scene} if self.backend == "sim" else {}
-        self._dispatcher = Dispatcher(make_segmenter(self.backend, **kwargs), self.representation)
+        self._dispatcher = scene_dispatcher(base.scene, self.backend, self.representation,
+                                            self.edge_method, self.cameras)
         self._dispatcher.set_task(base.task.text)
         return self._views(obs), info
 
@@ -149,14 +150,15 @@ class DispatcherObservation(gym.Wrapper):
 def make_finetune_env(pairs: Sequence[str], sets: Sequence[str], representation: str,
                       backend: str, cameras: Sequence[str], image_size: int = 64,
                       max_steps: int = 400,
-                      cell_weights: Mapping[str, float] | None = None) -> gym.Env:
+                      cell_weights: Mapping[str, float] | None = None,
+                      edge_method: str = "canny") -> gym.Env:
     """One fine-tuning environment: random task (see :class:`RandomTask`), dispatcher views,
     privileged critic state."""
     env = RGBStackingEnv(object_set=sets[0], image_size=image_size, max_steps=max_steps,
                          cameras=tuple(cameras))
     return DispatcherObservation(PrivilegedObservation(RandomTask(env, pairs, sets,
                                                                   cell_weights)),
-                                 representation, backend, cameras)
+                                 representation, backend, cameras, edge_method)
 
 
 def make_vector_env(num_envs: int, **kwargs: Any) -> gym.vector.VectorEnv:

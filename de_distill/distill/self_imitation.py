@@ -136,6 +136,7 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
     envs = make_vector_env(cfg.num_envs, pairs=cfg.pairs, sets=cfg.sets,
                            representation=policy.config.representation,
                            backend=policy.config.backend, cameras=policy.config.cameras,
+                           edge_method=policy.config.edge_method,
                            image_size=policy.config.image_size, max_steps=cfg.max_steps,
                            cell_weights=cell_weights)
     threads = torch.get_num_threads()

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from dm_control import mjcf
 
+from de_distill.sim.backgrounds import PLAIN, Background, Texture
 from de_distill.sim.objects import RGBA, ObjectSpec
 
 BASKET_CENTRE = np.array([0.6, 0.0, 0.0498])
@@ -42,8 +43,8 @@ class SceneLayout:
 
     objects: tuple[tuple[str, ObjectSpec], ...]
     """(name, spec) of each prop; a prop's name is its colour (``"red"``, ``"magenta"``)."""
-    background: bool = False
-    """Re-textured floor and walls (robustness condition)."""
+    background: Background = PLAIN
+    """Floor, walls, ground and light (the robustness study's backgrounds)."""
 
 
 def _look_at_xyaxes(pos: np.ndarray, target: np.ndarray) -> list[float]:
@@ -70,23 +71,28 @@ def _quat_mul(a: list[float], b: list[float]) -> list[float]:
     ]
 
 
-def _add_basket(root: mjcf.RootElement, background: bool) -> None:
-    if background:
-        root.asset.add(
-            "texture", name="floor_tex", type="2d", builtin="checker",
-            rgb1=[0.55, 0.35, 0.2], rgb2=[0.85, 0.8, 0.6], width=64, height=64,
-        )
-        root.asset.add("material", name="basket_mat", texture="floor_tex", texrepeat=[6, 6])
+FOREGROUND_GROUP = 1
+"""MuJoCo geom group of the props and the gripper: hidden, it leaves the empty workspace."""
+
+
+def _add_basket(root: mjcf.RootElement, background: Background) -> None:
+    floor = background.floor
+    if isinstance(floor, Texture):
+        extra = ({"mark": "random", "markrgb": list(floor.rgb2), "random": floor.speckle}
+                 if floor.builtin == "flat" else {"rgb2": list(floor.rgb2)})
+        root.asset.add("texture", name="floor_tex", type="2d", builtin=floor.builtin,
+                       rgb1=list(floor.rgb1), width=64, height=64, **extra)
+        root.asset.add("material", name="floor_mat", texture="floor_tex",
+                       texrepeat=[floor.repeat, floor.repeat])
     else:
-        root.asset.add("material", name="basket_mat", rgba=[0.45, 0.45, 0.48, 1.0])
-    root.worldbody.add(
-        "geom", name="ground", type="plane", size=[1.5, 1.5, 0.1],
-        rgba=[0.3, 0.32, 0.35, 1.0] if not background else [0.2, 0.3, 0.5, 1.0],
-    )
+        root.asset.add("material", name="floor_mat", rgba=[*floor, 1.0])
+    root.asset.add("material", name="wall_mat", rgba=[*background.walls, 1.0])
+    root.worldbody.add("geom", name="ground", type="plane", size=[1.5, 1.5, 0.1],
+                       rgba=[*background.ground, 1.0])
     h = BASKET_HALF_SIZE
     root.worldbody.add(
         "geom", name="basket_floor", type="box", size=[h, h, BASKET_CENTRE[2] / 2],
-        pos=[BASKET_CENTRE[0], BASKET_CENTRE[1], BASKET_CENTRE[2] / 2], material="basket_mat",
+        pos=[BASKET_CENTRE[0], BASKET_CENTRE[1], BASKET_CENTRE[2] / 2], material="floor_mat",
     )
     slope = np.deg2rad(WALL_SLOPE_DEG)
     half_len, half_thick = 0.06, 0.005
@@ -102,7 +108,7 @@ def _add_basket(root: mjcf.RootElement, background: bool) -> None:
             pos=[BASKET_CENTRE[0] + xy[0], BASKET_CENTRE[1] + xy[1],
                  BASKET_CENTRE[2] + local[2]],
             quat=_quat_mul(_axis_quat([0, 0, 1], heading), _axis_quat([0, 1, 0], -slope)),
-            material="basket_mat",
+            material="wall_mat",
         )
 
 
@@ -114,9 +120,9 @@ def _add_gripper(root: mjcf.RootElement) -> None:
     hand.add("inertial", pos=[0, 0, 0.08], mass=0.6, diaginertia=[2e-3, 2e-3, 2e-3])
     grey = [0.2, 0.2, 0.22, 1.0]
     hand.add("geom", name="palm", type="box", size=[0.055, 0.02, 0.012],
-             pos=[0, 0, PALM_HEIGHT + 0.012], rgba=grey)
+             pos=[0, 0, PALM_HEIGHT + 0.012], rgba=grey, group=FOREGROUND_GROUP)
     hand.add("geom", name="wrist", type="cylinder", size=[0.025, 0.04], pos=[0, 0, 0.126],
-             rgba=grey)
+             rgba=grey, group=FOREGROUND_GROUP)
     hand.add("site", name="tcp", pos=[0, 0, 0], size=[0.004], rgba=[1, 1, 0, 0])
     finger_half_height = 0.037
     for side, sign in (("left", -1.0), ("right", 1.0)):
@@ -127,7 +133,8 @@ def _add_gripper(root: mjcf.RootElement) -> None:
         finger.add("geom", name=f"pad_{side}", type="box",
                    size=[FINGER_HALF_THICKNESS, 0.011, finger_half_height],
                    pos=[0, 0, finger_half_height - PAD_HALF_HEIGHT], mass=0.05,
-                   friction=[1.5, 0.01, 0.001], condim=4, rgba=[0.1, 0.1, 0.1, 1.0])
+                   friction=[1.5, 0.01, 0.001], condim=4, rgba=[0.1, 0.1, 0.1, 1.0],
+                   group=FOREGROUND_GROUP)
         root.actuator.add("position", name=f"finger_{side}", joint=f"finger_{side}", kp=150,
                           ctrlrange=[0, FINGER_TRAVEL], forcerange=[-10, 10])
     root.equality.add("weld", name="hand_weld", body1="hand_mocap", body2="hand",
@@ -145,7 +152,7 @@ def _add_prop(root: mjcf.RootElement, name: str, spec: ObjectSpec) -> None:
     body.add("freejoint", name=f"{name}_free")
     rgba = prop_rgba(name)
     body.add("geom", name=f"{name}_geom", type="mesh", mesh=f"{name}_mesh", mass=0.2,
-             rgba=list(rgba), friction=[1.0, 0.005, 0.0001], condim=4)
+             rgba=list(rgba), friction=[1.0, 0.005, 0.0001], condim=4, group=FOREGROUND_GROUP)
 
 
 def build_scene(layout: SceneLayout) -> mjcf.RootElement:
@@ -157,13 +164,14 @@ def build_scene(layout: SceneLayout) -> mjcf.RootElement:
     root.option.noslip_iterations = 2
     root.visual.quality.shadowsize = 0
     root.visual.quality.offsamples = 0
-    root.visual.headlight.ambient = [0.35, 0.35, 0.35]
-    root.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+    look = layout.background
+    root.visual.headlight.ambient = [look.ambient] * 3
+    root.visual.headlight.diffuse = [look.light] * 3
     getattr(root.visual, "global").offwidth = 128 * len(CAMERA_NAMES)
     getattr(root.visual, "global").offheight = 256
     root.worldbody.add("light", name="top_light", pos=[0.6, 0, 1.5], dir=[0, 0, -1],
-                       directional="true", castshadow="false", diffuse=[0.5, 0.5, 0.5])
-    _add_basket(root, layout.background)
+                       directional="true", castshadow="false", diffuse=[look.light] * 3)
+    _add_basket(root, look)
     target = BASKET_CENTRE + np.array([0.0, 0.0, 0.02])
     for name, position in CAMERA_POSITIONS.items():
         pos = np.asarray(position)

@@ -17,6 +17,7 @@ from de_distill.sim.arena import (
     SceneLayout,
     prop_rgba,
 )
+from de_distill.sim.backgrounds import PLAIN, Background, draw_background
 from de_distill.sim.objects import (
     COLOURS,
     EXTRA_PROP,
@@ -28,8 +29,10 @@ from de_distill.sim.objects import (
 from de_distill.sim.scene import Scene
 from de_distill.sim.task import StackTask, is_stacked, shaped_reward, stage_rewards
 
-CONDITIONS: tuple[str, ...] = ("none", "background", "recolor", "four-objects", "single-object")
-"""Scene variations of the robustness study (``none`` is the benchmark scene)."""
+CONDITIONS: tuple[str, ...] = ("none", "background", "background:train", "background:heldout",
+                               "recolor", "four-objects", "single-object")
+"""Scene variations of the robustness study (``none`` is the benchmark scene; ``background``
+is ``background:heldout``: a look per episode from ``sim.backgrounds``' held-out family)."""
 
 FLOOR_HEIGHT = float(BASKET_CENTRE[2])
 WORKSPACE_CENTRE = np.array([0.6, 0.0, 0.1698])
@@ -130,7 +133,16 @@ class RGBStackingEnv(gym.Env):
         objects = tuple((n, specs[n]) for n in names)
         if self.config.condition == "four-objects":
             objects += ((EXTRA_PROP, object_spec("s0")),)
-        return SceneLayout(objects=objects, background=self.config.condition == "background")
+        return SceneLayout(objects=objects, background=self._background(rng))
+
+    def _background(self, rng: np.random.Generator) -> Background:
+        """The episode's look: drawn from a child of the episode's seed, so that the same seed
+        places the same objects the same way whatever the background."""
+        condition = self.config.condition
+        if not condition.startswith("background"):
+            return PLAIN
+        child = np.random.default_rng(rng.bit_generator.seed_seq.spawn(1)[0])
+        return draw_background(condition.partition(":")[2] or "heldout", child)
 
     def _ensure_scene(self, layout: SceneLayout) -> Scene:
         if self.scene is None or self.scene.layout != layout:

@@ -45,9 +45,15 @@ class MultiCameraRenderer:
         self._pixels = np.empty((size, width, 3), dtype=np.uint8)
         self._model = model
 
-    def render(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
-        """RGB images, uint8 (H, W, 3) per camera."""
-        image = self._draw(data)
+    def render(self, data: mujoco.MjData, hidden_group: int | None = None) -> dict[str, np.ndarray]:
+        """RGB images, uint8 (H, W, 3) per camera (without the geoms of ``hidden_group``)."""
+        shown = self._option.geomgroup.copy()
+        if hidden_group is not None:
+            self._option.geomgroup[hidden_group] = 0
+        try:
+            image = self._draw(data)
+        finally:
+            self._option.geomgroup[:] = shown
         s = self.size
         return {name: image[:, i * s:(i + 1) * s].copy() for i, name in enumerate(self.cameras)}
 

@@ -6,11 +6,19 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from de_distill.sim.arena import CAMERA_NAMES, MAX_OPENING, SceneLayout, build_scene
+from de_distill.sim.arena import (
+    CAMERA_NAMES,
+    FOREGROUND_GROUP,
+    MAX_OPENING,
+    SceneLayout,
+    build_scene,
+)
 from de_distill.sim.rendering import MultiCameraRenderer
 
 BACKGROUND_LABEL = 0
 """Label of pixels that belong to no prop in segmentation maps."""
+GRIPPER_LABEL = 255
+"""Label of the gripper's pixels in foreground maps (props are 1, 2, ...)."""
 
 
 class Scene:
@@ -69,6 +77,8 @@ class Scene:
         self._geom_label = np.zeros(m.ngeom + 1, dtype=np.uint8)
         for k, n in enumerate(self.object_names):
             self._geom_label[self.object_geom[n] + 1] = k + 1
+        self._foreground_label = self._geom_label.copy()
+        self._foreground_label[np.array(sorted(self.robot_geoms), dtype=int) + 1] = GRIPPER_LABEL
         self._renderers: dict[tuple[str, ...], MultiCameraRenderer] = {}
         mujoco.mj_forward(m, self.data)
 
@@ -191,6 +201,17 @@ class Scene:
         """Label maps, uint8 (H, W) per camera: 0 background, k+1 for ``object_names[k]``."""
         ids = self._camera_renderer(cameras).segmentation(self.data)
         return {cam: self._geom_label[g + 1] for cam, g in ids.items()}
+
+    def foreground(self, cameras: tuple[str, ...] = CAMERA_NAMES) -> dict[str, np.ndarray]:
+        """Foreground maps, uint8 (H, W) per camera: ``segmentation``'s labels, and
+        ``GRIPPER_LABEL`` on the gripper; 0 on the basket, the ground and the sky."""
+        ids = self._camera_renderer(cameras).segmentation(self.data)
+        return {cam: self._foreground_label[g + 1] for cam, g in ids.items()}
+
+    def render_empty(self, cameras: tuple[str, ...] = CAMERA_NAMES) -> dict[str, np.ndarray]:
+        """RGB images of the empty workspace (props and gripper hidden): what a camera sees
+        before anything is put in front of it."""
+        return self._camera_renderer(cameras).render(self.data, hidden_group=FOREGROUND_GROUP)
 
     def close(self) -> None:
         for renderer in self._renderers.values():

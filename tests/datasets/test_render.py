@@ -84,10 +84,39 @@ def test_render_a_dataset_this_project_did_not_write(tmp_path):
     out = render_dataset(RenderConfig(input=str(tmp_path / "foreign"), out=str(tmp_path / "v"),
                                       backend="color"), progress=False)
     data = read_episode(_load(out), 0)
+    with pytest.raises(ValueError, match="from at least 10 episodes; .* has 1: use --edges canny"):
+        render_dataset(RenderConfig(input=str(tmp_path / "foreign"), out=str(tmp_path / "s"),
+                                    backend="color", edges="silhouette"), progress=False)
     assert data["observation.images.top"].shape == (5, 64, 64, 3)
     np.testing.assert_array_equal(data["observation.state"][:, 0], np.arange(5))
     assert (data["observation.images.top"][..., 0] > 0).any()  # red found
     assert _load(out)[0]["task"] == "stack red on blue"
+
+
+def test_silhouette_edges_are_the_foregrounds_outlines(recording, tmp_path):
+    from de_distill.dispatcher.filters import silhouette_filter
+    from de_distill.sim.arena import SceneLayout
+    from de_distill.sim.objects import object_spec
+    from de_distill.sim.scene import Scene
+
+    canny = render_dataset(RenderConfig(input=str(recording), out=str(tmp_path / "canny")),
+                           progress=False)
+    out = render_dataset(RenderConfig(input=str(recording), out=str(tmp_path / "outline"),
+                                      edges="silhouette"), progress=False)
+    assert read_metadata(out)["edges"] == "silhouette" and read_metadata(canny)["edges"] == "canny"
+    episode = read_metadata(recording)["episodes"][1]
+    scene = Scene(SceneLayout(tuple((n, object_spec(i)) for n, i in episode["objects"].items())))
+    source, views, plain = (read_episode(_load(d), 1) for d in (recording, out, canny))
+    for t in (0, 60):
+        scene.set_state(source[PHYSICS][t])
+        for cam, labels in scene.foreground().items():
+            np.testing.assert_array_equal(views[camera_key(cam)][t][..., 2],
+                                          silhouette_filter(labels))
+            np.testing.assert_array_equal(views[camera_key(cam)][t][..., :2],
+                                          plain[camera_key(cam)][t][..., :2])  # same masks
+    scene.close()
+    assert main(["render", "--input", str(recording), "--out", str(tmp_path / "o"),
+                 "--backend", "owlvit", "--owlvit-model", "x", "--edges", "silhouette"]) == 2
 
 
 def test_render_bad_inputs(tmp_path, capsys, recording):

@@ -47,3 +47,21 @@ def test_representations_shapes_and_channels():
     assert (pack_view("pointer", masks, None)[..., 0] > 0).sum() == 25
     with pytest.raises(ValueError, match="choose from mask\\+edge"):
         pack_view("rgb", masks, edges)
+
+
+def test_silhouette_outlines_each_foreground_label():
+    from de_distill.dispatcher.filters import silhouette_filter
+
+    labels = np.zeros((10, 10), np.uint8)
+    labels[2:6, 2:6] = 1  # an object
+    labels[2:6, 6:8] = 255  # the gripper beside it
+    edges = silhouette_filter(labels) > 0
+    assert edges[2, 2] and edges[5, 3] and edges[3, 5] and edges[3, 6]  # borders and the seam
+    assert not edges[3:5, 3:5].any() and not edges[labels == 0].any()
+    rng = np.random.default_rng(0)
+    for _ in range(50):  # the 4-neighbour definition, at the image border too
+        lab = (rng.integers(0, 3, (12, 12)) * rng.integers(0, 2, (12, 12))).astype(np.uint8)
+        p = np.pad(lab, 1, mode="edge")
+        c = p[1:-1, 1:-1]
+        ref = (c != p[:-2, 1:-1]) | (c != p[2:, 1:-1]) | (c != p[1:-1, :-2]) | (c != p[1:-1, 2:])
+        np.testing.assert_array_equal(silhouette_filter(lab) > 0, ref & (lab > 0))

@@ -120,3 +120,59 @@ def test_dispatcher_views_follow_the_task():
     swapped = d.views(images)
     for cam in CAMERA_NAMES:
         np.testing.assert_array_equal(swapped[cam][..., 0], views[cam][..., 1])
+
+
+def _background_scene(env: RGBStackingEnv, name: str):
+    from de_distill.sim.arena import SceneLayout
+    from de_distill.sim.backgrounds import BACKGROUNDS
+    from de_distill.sim.scene import Scene
+
+    scene = Scene(SceneLayout(env.scene.layout.objects, BACKGROUNDS[name]), 64)
+    scene.set_state(env.scene.get_state())
+    return scene
+
+
+def test_silhouette_views_do_not_change_with_the_background():
+    from de_distill.dispatcher import scene_dispatcher
+
+    env = RGBStackingEnv(object_set="set1")
+    checked = 0
+    for seed in range(2):
+        obs, _ = env.reset(seed=seed)
+        plain = scene_dispatcher(env.scene, "sim", "mask+edge", "silhouette", CAMERA_NAMES)
+        plain.set_task("stack red on blue")
+        reference = plain.views({c: obs[c] for c in CAMERA_NAMES}, obs["physics"])
+        for name in ("fine-checker", "red-walls"):
+            scene = _background_scene(env, name)
+            for backend in ("sim", "color"):
+                d = scene_dispatcher(scene, backend, "mask+edge", "silhouette", CAMERA_NAMES)
+                d.set_task("stack red on blue")
+                scene.set_state(obs["physics"])
+                views = d.views(scene.render(), obs["physics"])
+                for cam in CAMERA_NAMES:
+                    a, b = reference[cam] > 0, views[cam] > 0
+                    if backend == "sim":  # geometry only: exactly the plain scene's
+                        np.testing.assert_array_equal(a, b)
+                    else:
+                        assert _iou(a[..., :2], b[..., :2]) > 0.85, (name, cam)
+                        assert _iou(a[..., 2], b[..., 2]) > 0.7, (name, cam)
+                    checked += 1
+            scene.close()
+    assert checked == 2 * 2 * 2 * 3
+
+
+def test_the_colour_backend_keeps_walls_of_an_objects_colour_out_of_its_mask():
+    env = RGBStackingEnv(object_set="cubes")
+    obs, _ = env.reset(seed=4)
+    scene = _background_scene(env, "red-walls")
+    images = scene.render()
+    truth = scene.segmentation()
+    plain_colour = ColorSegmenter().segment(images, ["red"])
+    confined = ColorSegmenter(empty=scene.render_empty()).segment(images, ["red"])
+    for cam in CAMERA_NAMES:
+        red = truth[cam] == 1
+        assert _iou(plain_colour[cam][0], red) < 0.5  # the red walls become "the red object"
+        assert _iou(confined[cam][0], red) > 0.85
+    with pytest.raises(ValueError, match="empty workspace for camera 'front_left'"):
+        ColorSegmenter().segment_foreground(images, ["red"])
+    scene.close()
