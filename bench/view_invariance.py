@@ -4,7 +4,8 @@ the plain scene and under each background, dispatched with every backend and edg
     python bench/view_invariance.py [--episodes 6] [--every 40] [--family heldout]
 
 States: the scripted expert's episodes (cubes and sets 1-5 in turn, seeds from
-``INVARIANCE_SEED``), one state every ``--every`` steps. For each state and background:
+``EVAL_SEED``, layouts no training saw), one state every ``--every`` steps. For each state
+and background:
 - agreement of the plain and the background view, per channel (``mask``: both object
   channels, ``edge``): |on in both| / |on in either|, pooled over the states (a strict
   measure: the pixels off in both views, most of an image, are not counted);
@@ -28,11 +29,10 @@ from de_distill.sim.arena import CAMERA_NAMES, SceneLayout
 from de_distill.sim.backgrounds import FAMILIES, PLAIN
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.scene import Scene
+from de_distill.sim.seeds import EVAL_SEED
 from de_distill.sim.task import ALL_PAIRS
 from de_distill.teachers import make_teacher
 
-INVARIANCE_SEED = 930_000
-"""First seed of the states (outside every collection and evaluation range)."""
 SETS = ("cubes", "set1", "set2", "set3", "set4", "set5")
 MODES = {"sim/canny": ("sim", "canny"), "sim/silhouette": ("sim", "silhouette"),
          "color/canny": ("color", "canny"), "color/silhouette": ("color", "silhouette")}
@@ -46,7 +46,7 @@ def expert_states(episodes: int, every: int) -> list[tuple[tuple, np.ndarray, ob
         pair = ALL_PAIRS[i % len(ALL_PAIRS)]
         env = RGBStackingEnv(object_set=SETS[i % len(SETS)], render_images=False)
         expert.bind(env)
-        obs, _ = env.reset(seed=INVARIANCE_SEED + i, options={"task": pair})
+        obs, _ = env.reset(seed=EVAL_SEED + i, options={"task": pair})
         expert.reset(env.task)
         for t in range(env.config.max_steps):
             if t % every == 0:

@@ -122,7 +122,7 @@ class DatasetRenderer:
         writer = BackgroundDatasetWriter(self.out, f"local/{self.out.name}",
                                          int(source.meta.fps), self.features, use_videos=False)
         bar = tqdm(total=source.meta.total_frames, unit="frame", disable=not progress,
-                   desc=f"render {cfg.backend} {cfg.representation}")
+                   desc=f"render {cfg.backend} {cfg.representation} ({cfg.edges} edges)")
         episodes = self.recorded.get("episodes", [])
         try:
             for ep in range(source.num_episodes):

@@ -101,3 +101,31 @@ def test_the_shipped_pretrained_teacher_loads_and_acts():
     for _ in range(40):
         obs, *_ = env.step(teacher.act(obs))
     assert env.scene.tcp_pos()[2] < 0.2
+
+
+def test_the_edge_method_travels_from_the_dataset_to_the_acting_policy(source, tmp_path):
+    """render --edges silhouette -> train records it -> the student's views in the simulator
+    are silhouettes too, under any background (a canny student would see texture)."""
+    from de_distill.datasets.render import RenderConfig, render_dataset
+    from de_distill.dispatcher.filters import silhouette_filter
+    from de_distill.distill.bc import TrainConfig, train
+
+    views = render_dataset(RenderConfig(input=str(source), out=str(tmp_path / "views"),
+                                        edges="silhouette"), progress=False)
+    run = train(TrainConfig(dataset=str(views), out=str(tmp_path / "run"), steps=2,
+                            batch_size=8, eval_every=0, final_eval=False, channels=(4, 8, 8)),
+                progress=False)
+    policy = load_policy(run / "best")
+    assert policy.config.edge_method == "silhouette"
+    for backend in ("sim", "color"):
+        student = StudentTeacher(policy, backend)
+        env = RGBStackingEnv(condition="background")
+        student.bind(env)
+        obs, _ = env.reset(seed=1, options={"task": "green-on-red"})
+        student.reset(env.task)
+        seen = student.inputs(obs)
+        front = env.scene.foreground()
+        for cam, view in seen.items():
+            edges = silhouette_filter(front[cam]) > 0
+            agree = ((view[..., 2] > 0) & edges).sum() / max(((view[..., 2] > 0) | edges).sum(), 1)
+            assert agree == 1.0 if backend == "sim" else agree > 0.7, (backend, cam, agree)
