@@ -113,13 +113,16 @@ class ColorSegmenter(Segmenter):
                               borderType=cv2.BORDER_REPLICATE)
         return votes > (n * n) // 2
 
-    def _hue_masks(self, hsv: np.ndarray, colours: Sequence[str]) -> np.ndarray:
+    def _hue_masks(self, hsv: np.ndarray, colours: Sequence[str],
+                   foreground: np.ndarray | None = None) -> np.ndarray:
+        """Object masks: pixels of each colour (inside ``foreground`` if given)."""
         masks = np.zeros((len(colours), *hsv.shape[:2]), dtype=bool)
         for k, q in enumerate(colours):
             lo, hi = HUE_RANGES[q]
-            masks[k] = self._majority(cv2.inRange(
+            mask = self._majority(cv2.inRange(
                 hsv, (lo + _HUE_SHIFT, self.min_saturation, self.min_value),
                 (hi + _HUE_SHIFT, 255, 255)))
+            masks[k] = mask if foreground is None else mask & foreground
         return masks
 
     def _hue_labels(self, hsv: np.ndarray) -> np.ndarray:
@@ -146,10 +149,8 @@ class ColorSegmenter(Segmenter):
         self._check(queries)
         out = {}
         for cam, rgb in images.items():
-            masks = self._hue_masks(_hsv(rgb), queries)
-            if self.empty is not None:
-                masks &= self._foreground_mask(cam, rgb)[None]
-            out[cam] = masks
+            front = None if self.empty is None else self._foreground_mask(cam, rgb)
+            out[cam] = self._hue_masks(_hsv(rgb), queries, front)
         return out
 
     def segment_foreground(self, images, queries, physics=None) -> tuple[Masks, Foreground]:
@@ -157,7 +158,7 @@ class ColorSegmenter(Segmenter):
         masks, foreground = {}, {}
         for cam, rgb in images.items():
             hsv, front = _hsv(rgb), self._foreground_mask(cam, rgb)
-            masks[cam] = self._hue_masks(hsv, queries) & front[None]
+            masks[cam] = self._hue_masks(hsv, queries, front)
             labels = self._hue_labels(hsv)
             labels[labels == 0] = GRIPPER_LABEL  # in front, but of no object colour
             labels[~front] = 0
