@@ -1,7 +1,7 @@
 """Does the executor's view change when the background does? Same physics states rendered in
 the plain scene and under each background, dispatched with every backend and edge method.
 
-    python bench/view_invariance.py [--episodes 6] [--every 40] [--family heldout]
+    python bench/view_invariance.py [--episodes 12] [--every 20] [--family heldout]
 
 States: the scripted expert's episodes (cubes and sets 1-5 in turn, seeds from
 ``EVAL_SEED``, layouts no training saw), one state every ``--every`` steps. For each state
@@ -86,8 +86,8 @@ def _views(scene: Scene, physics: np.ndarray, pair, mode: str) -> dict[str, np.n
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--episodes", type=int, default=6)
-    parser.add_argument("--every", type=int, default=40)
+    parser.add_argument("--episodes", type=int, default=12)
+    parser.add_argument("--every", type=int, default=20)
     parser.add_argument("--family", choices=tuple(FAMILIES), default="heldout")
     args = parser.parse_args()
     cv2.setNumThreads(1)

@@ -22,6 +22,8 @@ from de_distill.sim.scene import Scene
 
 MIN_EPISODES_FOR_EMPTY = 10
 """Episodes the per-pixel median of the empty workspace needs (objects must have moved)."""
+VIDEO_FOREGROUND_THRESHOLD = 40
+"""The colour backend's foreground threshold on video-coded cameras (4:2:0 noise)."""
 
 
 @dataclass
@@ -83,6 +85,8 @@ class DatasetRenderer:
                                  f"workspace from at least {MIN_EPISODES_FOR_EMPTY} episodes; "
                                  f"{cfg.input} has {self.source.num_episodes}: use --edges canny")
             kwargs["empty"] = self._empty_workspace()
+            if any(f["dtype"] == "video" for f in self.source.meta.features.values()):
+                kwargs["foreground_threshold"] = VIDEO_FOREGROUND_THRESHOLD
         self._dispatcher = None if cfg.backend == "sim" else Dispatcher(
             make_segmenter(cfg.backend, **kwargs), cfg.representation, cfg.edges)
         self._scenes: dict[SceneLayout, Scene] = {}

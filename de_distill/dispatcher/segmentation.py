@@ -88,7 +88,7 @@ class ColorSegmenter(Segmenter):
 
     def __init__(self, min_saturation: int = 120, min_value: int = 40,
                  median_filter: int = 3, empty: Mapping[str, np.ndarray] | None = None,
-                 foreground_threshold: int = 40) -> None:
+                 foreground_threshold: int = 25) -> None:
         self.min_saturation = min_saturation
         """Pixels less saturated than this (grey basket, dark gripper) are background."""
         self.min_value = min_value
@@ -102,7 +102,8 @@ class ColorSegmenter(Segmenter):
         foreground, and object masks are confined to the foreground, so no wall or floor
         of an object's colour becomes the object."""
         self.foreground_threshold = foreground_threshold
-        """A pixel is foreground when a channel differs from the empty image by more."""
+        """A pixel is foreground when a channel differs from the empty image by more (lossy
+        video needs more: its noise is foreground too)."""
 
     def _majority(self, mask: np.ndarray) -> np.ndarray:
         """Median filter of a 0/255 mask (the majority vote of each window), as bool."""
