@@ -2,6 +2,9 @@
 
     python bench/dispatcher_speed.py [--frames 2000]
 
+Both backends with both edge methods: ``canny`` of the image, ``silhouette`` of the
+foreground (colour: against one image of the empty workspace).
+
 One core (OpenCV and llvmpipe limited to one thread). Prints one JSON object and a summary.
 """
 
@@ -41,14 +44,19 @@ def main() -> None:
             obs, _ = env.reset(seed=i)
         obs, *_ = env.step(env.action_space.sample())
         frames.append(({c: obs[c] for c in CAMERA_NAMES}, obs["physics"]))
+    empty = env.scene.render_empty(CAMERA_NAMES)
     rates = {}
-    for name, segmenter in (("color", ColorSegmenter()), ("sim", SimSegmenter(env.scene))):
-        d = Dispatcher(segmenter, "mask+edge")
-        d.set_task("stack red on blue")
-        rates[name] = round(_rate(d, frames), 1)
+    for edges in ("canny", "silhouette"):
+        for name, segmenter in (("color", ColorSegmenter(empty=empty)),
+                                ("sim", SimSegmenter(env.scene))):
+            if edges == "canny" and name == "color":
+                segmenter = ColorSegmenter()  # as before: no empty workspace needed
+            d = Dispatcher(segmenter, "mask+edge", edges)
+            d.set_task("stack red on blue")
+            rates[f"{name}/{edges}"] = round(_rate(d, frames), 1)
     print(json.dumps({"frames_per_s": rates, "frame": "3 cameras at 64x64", "threads": 1}))
-    print(f"dispatcher mask+edge: color {rates['color']:.0f} frames/s, "
-          f"sim {rates['sim']:.0f} frames/s (3 cameras at 64x64, one core)")
+    print("dispatcher mask+edge (3 cameras at 64x64, one core): "
+          + ", ".join(f"{k} {v:.0f} frames/s" for k, v in rates.items()))
 
 
 if __name__ == "__main__":

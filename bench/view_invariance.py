@@ -10,8 +10,7 @@ and background:
   channels, ``edge``): |on in both| / |on in either|, pooled over the states (a strict
   measure: the pixels off in both views, most of an image, are not counted);
 - the colour backend's masks against the simulator's (ground truth) under the background:
-  IoU per visible object (>= 20 pixels), mean;
-- frames/s of the colour backend's mask+edge views (3 cameras, one thread) per edge method.
+  IoU per visible object (>= 20 pixels), mean (speed: bench/dispatcher_speed.py).
 Prints one JSON object and a one-line summary.
 """
 
@@ -19,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import cv2
 import numpy as np
@@ -120,31 +118,15 @@ def main() -> None:
                  for m in MODES for ch in ("mask", "edge")}
     mean_agreement = {k: round(float(np.mean(list(v.values()))), 4) for k, v in agreement.items()}
     colour_iou = {b: round(float(np.mean(v)), 4) for b, v in ious.items()}
-    # speed: the colour backend on plain frames, one thread
-    objects, physics, pair = states[0]
-    scene = scenes.get(objects, PLAIN)
-    scene.set_state(physics)
-    images = scene.render(CAMERA_NAMES)
-    speed = {}
-    for edges in ("canny", "silhouette"):
-        dispatcher = scene_dispatcher(scene, "color", "mask+edge", edges, CAMERA_NAMES)
-        dispatcher.set_task(pair.text)
-        n, start = 0, time.perf_counter()
-        while time.perf_counter() - start < 2.0:
-            dispatcher.views(images)
-            n += 1
-        speed[edges] = round(n / (time.perf_counter() - start), 1)
     print(json.dumps({"states": len(states), "family": args.family,
                       "agreement": agreement, "mean_agreement": mean_agreement,
                       "colour_iou_vs_sim": colour_iou,
-                      "colour_iou_mean": round(float(np.mean(list(colour_iou.values()))), 4),
-                      "colour_frames_per_s": speed}))
+                      "colour_iou_mean": round(float(np.mean(list(colour_iou.values()))), 4)}))
     print(f"view invariance over {len(states)} states x {len(FAMILIES[args.family])} "
           f"{args.family} backgrounds (mask / edge agreement with the plain scene): "
           + ", ".join(f"{m} {mean_agreement[m + '/mask']:.3f} / {mean_agreement[m + '/edge']:.3f}"
                       for m in MODES)
-          + f"; colour IoU vs sim {np.mean(list(colour_iou.values())):.3f}; colour mask+edge "
-          f"{speed['canny']:.0f} frames/s canny, {speed['silhouette']:.0f} silhouette")
+          + f"; colour IoU vs sim {np.mean(list(colour_iou.values())):.3f}")
 
 
 if __name__ == "__main__":
