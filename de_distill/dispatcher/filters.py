@@ -38,7 +38,7 @@ def silhouette_filter(labels: np.ndarray) -> np.ndarray:
     0/255, on every foreground pixel with a 4-neighbour of another label."""
     # a neighbour differs <=> max != min over the pixel and its 4 neighbours
     spread = cv2.morphologyEx(labels, cv2.MORPH_GRADIENT, _CROSS)
-    return cv2.bitwise_and(cv2.compare(spread, 0, cv2.CMP_GT), cv2.compare(labels, 0, cv2.CMP_GT))
+    return cv2.compare(cv2.min(spread, labels), 0, cv2.CMP_GT)  # both > 0
 
 
 def pointer_filter(mask: np.ndarray) -> np.ndarray:

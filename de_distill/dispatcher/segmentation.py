@@ -72,6 +72,8 @@ _HUE_SHIFT = 10
 # Shifting every hue by _HUE_SHIFT makes each interval contiguous: one inRange per colour.
 _SHIFT_LUT = np.stack([(np.arange(256) + _HUE_SHIFT) % 180, np.arange(256), np.arange(256)],
                       axis=-1).astype(np.uint8)[None]
+_ZERO_TO_GRIPPER = np.arange(256, dtype=np.uint8)
+_ZERO_TO_GRIPPER[0] = GRIPPER_LABEL
 _HUE_LABEL = np.zeros(256, dtype=np.uint8)  # shifted hue -> 1 + index in HUE_RANGES, or 0
 for _k, (_lo, _hi) in enumerate(HUE_RANGES.values()):
     _HUE_LABEL[_lo + _HUE_SHIFT: _hi + _HUE_SHIFT + 1] = _k + 1
@@ -157,12 +159,13 @@ class ColorSegmenter(Segmenter):
     def segment_foreground(self, images, queries, physics=None) -> tuple[Masks, Foreground]:
         self._check(queries)
         masks, foreground = {}, {}
+        classes = np.array([list(HUE_RANGES).index(q) + 1 for q in queries], np.uint8)
         for cam, rgb in images.items():
-            hsv, front = _hsv(rgb), self._foreground_mask(cam, rgb)
-            masks[cam] = self._hue_masks(hsv, queries, front)
-            labels = self._hue_labels(hsv)
-            labels[labels == 0] = GRIPPER_LABEL  # in front, but of no object colour
-            labels[~front] = 0
+            front = self._foreground_mask(cam, rgb).view(np.uint8)
+            # in front but of no object colour: the gripper (or anything unknown)
+            labels = cv2.LUT(self._hue_labels(_hsv(rgb)), _ZERO_TO_GRIPPER)
+            labels = cv2.bitwise_and(labels, labels, mask=front)
+            masks[cam] = labels[None] == classes[:, None, None]
             foreground[cam] = labels
         return masks, foreground
 
