@@ -47,7 +47,8 @@ class StudentTeacher(Teacher):
             if self.backend == "sim" or cfg.edge_method == "silhouette":
                 raise RuntimeError(f"an executor with the {self.backend} backend and "
                                    f"{cfg.edge_method} edges needs bind(env)")
-            self._dispatcher = Dispatcher(make_segmenter(self.backend), cfg.representation)
+            self._dispatcher = Dispatcher(make_segmenter(self.backend), cfg.representation,
+                                          cfg.edge_method)
         else:
             self._dispatcher = scene_dispatcher(self._env.scene, self.backend,
                                                 cfg.representation, cfg.edge_method,
