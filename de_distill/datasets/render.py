@@ -12,7 +12,7 @@ from de_distill.datasets.features import IMAGE_PREFIX, LEROBOT_COLUMNS, PHYSICS,
 from de_distill.datasets.reading import camera_frames, open_dataset, read_episode
 from de_distill.datasets.recording import BackgroundDatasetWriter, is_dataset, read_metadata
 from de_distill.dispatcher import Dispatcher, make_segmenter, parse_task
-from de_distill.dispatcher.filters import EDGE_METHODS
+from de_distill.dispatcher.filters import check_edge_method
 from de_distill.dispatcher.representations import check_representation
 from de_distill.dispatcher.segmentation import estimate_empty
 from de_distill.locking import writes_output
@@ -71,9 +71,7 @@ class DatasetRenderer:
                              "--backend color or owlvit")
         if cfg.backend == "owlvit" and not cfg.owlvit_model:
             raise ValueError("--backend owlvit needs --owlvit-model DIR (a model directory)")
-        if cfg.edges not in EDGE_METHODS:
-            raise ValueError(f"unknown --edges {cfg.edges!r}; choose from "
-                             f"{', '.join(EDGE_METHODS)}")
+        check_edge_method(cfg.edges)  # before the empty workspace is estimated
         if cfg.edges == "silhouette" and cfg.backend not in ("sim", "color"):
             raise ValueError(f"--edges silhouette needs the sim or color backend, which can tell "
                              f"the foreground from the background; {cfg.backend} cannot")

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from de_distill.dispatcher.filters import EDGE_METHODS, edge_filter, silhouette_filter
+from de_distill.dispatcher.filters import check_edge_method, edge_filter, silhouette_filter
 from de_distill.dispatcher.parsing import ExecutorCall, parse_task
 from de_distill.dispatcher.representations import REPRESENTATIONS, check_representation, pack_view
 from de_distill.dispatcher.segmentation import Segmenter, make_segmenter
@@ -18,12 +18,9 @@ class Dispatcher:
 
     def __init__(self, segmenter: Segmenter, representation: str = "mask+edge",
                  edge_method: str = "canny") -> None:
-        if edge_method not in EDGE_METHODS:
-            raise ValueError(f"unknown --edges {edge_method!r}; choose from "
-                             f"{', '.join(EDGE_METHODS)}")
         self.segmenter = segmenter
         self.representation = check_representation(representation)
-        self.edge_method = edge_method
+        self.edge_method = check_edge_method(edge_method)
         self.call: ExecutorCall | None = None
 
     def set_task(self, task: str | ExecutorCall) -> ExecutorCall:

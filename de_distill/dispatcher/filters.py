@@ -14,6 +14,12 @@ background included), or ``silhouette``: the outlines of the foreground (objects
 from the segmenter, which no background can change."""
 
 
+def check_edge_method(name: str) -> str:
+    if name not in EDGE_METHODS:
+        raise ValueError(f"unknown --edges {name!r}; choose from {', '.join(EDGE_METHODS)}")
+    return name
+
+
 def mask_filter(mask: np.ndarray) -> np.ndarray:
     """Binary object mask as uint8 0/255."""
     return mask.astype(np.uint8) * 255
