@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import shutil
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -218,8 +217,10 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             for name, rate in rates.items():
                 tb.add_scalar(f"success/{name}", rate, step)
             bar.set_postfix(success=f"{score:.0%}", best=f"{max(best, score):.0%}")
-        if (rollouts and score > best) or not history:
-            best = score if rollouts else best
+            if score > best:
+                best = score
+                save_checkpoint(run / "best", policy)
+        elif not history:  # nothing evaluated yet: best/ holds these weights
             save_checkpoint(run / "best", policy)
         save_checkpoint(run / "last", policy, optimizer,
                         {"step": step, "best": best, "history": history,
@@ -277,11 +278,9 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             checkpoint_and_eval(rollouts=periodic or cfg.final_eval)
             policy.train()
     bar.close()
-    cache.close()
-    if cache.directory is not None:  # finished: a resumed run returns before needing it
-        shutil.rmtree(cache.directory)
-        with contextlib.suppress(OSError):  # the last process out removes the folder
-            cache.directory.parent.rmdir()
+    cache.remove()  # finished: a resumed run returns before needing it
+    with contextlib.suppress(OSError):  # the last process out removes the empty folder
+        (run / "frame_cache").rmdir()
     if tb:
         tb.close()
     return run

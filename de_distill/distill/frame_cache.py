@@ -63,7 +63,9 @@ class FlatFile:
         os.fsync(self._fd)
 
     def close(self) -> None:
-        os.close(self._fd)
+        if self._fd >= 0:  # closing twice is a no-op
+            os.close(self._fd)
+            self._fd = -1
 
 
 def available_memory(meminfo: Path = Path("/proc/meminfo")) -> int:
@@ -186,6 +188,12 @@ class FrameCache:
         for segment in self.segments:
             if isinstance(segment, FlatFile):
                 segment.close()
+
+    def remove(self) -> None:
+        """Close and delete a disk cache's files: its run is done with them."""
+        self.close()
+        if self.directory is not None:
+            shutil.rmtree(self.directory)
 
 
 def _episodes(dataset, cameras: tuple[str, ...], first: int, kind: str, progress: bool):

@@ -16,7 +16,6 @@ behaviour cloning.
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -325,6 +324,5 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
     finally:
         tb.close()
         cache.close()
-    if cache.directory is not None:
-        shutil.rmtree(cache.directory)
+    cache.remove()
     return run
