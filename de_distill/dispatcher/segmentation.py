@@ -130,10 +130,11 @@ class ColorSegmenter(Segmenter):
 
     def _hue_labels(self, hsv: np.ndarray) -> np.ndarray:
         """uint8 (H, W): k+1 where the pixel has the k-th colour of ``HUE_RANGES``, else 0
-        (one look-up and a 3x3 median instead of a mask per colour)."""
+        (one look-up and one ``median_filter`` median instead of a mask per colour)."""
         colourful = cv2.inRange(hsv, (0, self.min_saturation, self.min_value), (255, 255, 255))
         labels = cv2.LUT(np.ascontiguousarray(hsv[..., 0]), _HUE_LABEL)
-        return cv2.medianBlur(cv2.bitwise_and(labels, labels, mask=colourful), 3)
+        labels = cv2.bitwise_and(labels, labels, mask=colourful)
+        return cv2.medianBlur(labels, self.median_filter) if self.median_filter else labels
 
     def _foreground_mask(self, cam: str, rgb: np.ndarray) -> np.ndarray:
         if self.empty is None or cam not in self.empty:
