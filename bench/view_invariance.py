@@ -75,7 +75,6 @@ class Scenes:
 
 def _views(scene: Scene, physics: np.ndarray, pair, mode: str) -> dict[str, np.ndarray]:
     backend, edges = MODES[mode]
-    scene.set_state(physics)
     dispatcher = scene_dispatcher(scene, backend, "mask+edge", edges, CAMERA_NAMES)
     dispatcher.set_task(pair.text)
     scene.set_state(physics)
@@ -99,15 +98,14 @@ def main() -> None:
         reference = {m: _views(plain, physics, pair, m) for m in MODES}
         for background in FAMILIES[args.family]:
             scene = scenes.get(objects, background)
+            views = {m: _views(scene, physics, pair, m) for m in MODES}
             for mode in MODES:
-                views = _views(scene, physics, pair, mode)
                 for cam in CAMERA_NAMES:
-                    a, b = reference[mode][cam] > 0, views[cam] > 0
+                    a, b = reference[mode][cam] > 0, views[mode][cam] > 0
                     for ch, sl in (("mask", slice(0, 2)), ("edge", slice(2, 3))):
                         counts[mode, background.name, ch][0] += int((a[..., sl] & b[..., sl]).sum())
                         counts[mode, background.name, ch][1] += int((a[..., sl] | b[..., sl]).sum())
-            truth = _views(scene, physics, pair, "sim/silhouette")
-            colour = _views(scene, physics, pair, "color/silhouette")
+            truth, colour = views["sim/silhouette"], views["color/silhouette"]
             for cam in CAMERA_NAMES:
                 for k in range(2):
                     t, c = truth[cam][..., k] > 0, colour[cam][..., k] > 0
