@@ -54,6 +54,8 @@ def _train(args: argparse.Namespace) -> str:
 
 
 def _finetune(args: argparse.Namespace) -> str:
+    if args.algo == "ppo" and args.programs:
+        raise ValueError("--program works with --algo self-imitation only")
     if args.algo == "ppo":
         from de_distill.distill.ppo import FinetuneConfig, finetune
 

@@ -10,7 +10,7 @@ from typing import NoReturn
 from de_distill.datasets.recording import VIDEO_CODECS
 from de_distill.dispatcher import SEGMENTERS
 from de_distill.dispatcher.filters import EDGE_METHODS
-from de_distill.dispatcher.programs import PROGRAMS
+from de_distill.dispatcher.programs import PROGRAMS, SWITCH_RULES, check_program
 from de_distill.dispatcher.representations import REPRESENTATIONS
 from de_distill.distill.choices import (
     ARCHITECTURE_NAMES,
@@ -46,6 +46,26 @@ def _pairs(value: str) -> tuple[str, ...]:
         return tuple(StackTask.parse(p).name for p in names)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _programs(value: str) -> tuple[str, ...]:
+    names = tuple(p.strip() for p in value.split(",") if p.strip())
+    if not names:
+        raise argparse.ArgumentTypeError(f"empty program list; choose from {', '.join(PROGRAMS)}")
+    try:
+        return tuple(check_program(p) for p in names)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _fraction(value: str) -> float:
+    try:
+        number = float(value)
+    except ValueError:
+        number = -1.0
+    if not 0.0 <= number <= 1.0:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a fraction in [0, 1]")
+    return number
 
 
 def _task(value: str) -> str:
@@ -178,6 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="scene variation of the robustness study")
     ev.add_argument("--program", choices=tuple(PROGRAMS), default="",
                     help="evaluate a dispatcher program instead of single pairs")
+    ev.add_argument("--switch", choices=SWITCH_RULES, default="time",
+                    help="when a program moves to its next call: after its time limit, or "
+                         "on the sub-task's success signal")
     ev.add_argument("--videos", type=int, default=1, help="rollout videos per policy")
 
     co = add_command("collect", help="record a teacher's episodes as a LeRobot dataset")
@@ -293,6 +316,12 @@ def build_parser() -> argparse.ArgumentParser:
     si.add_argument("--cell-sampling", choices=CELL_SAMPLINGS, default="uniform",
                     help="failure: later rounds visit each cell in proportion to its "
                          "failure rate so far")
+    si.add_argument("--program", dest="programs", type=_programs, default=(),
+                    help="comma-separated dispatcher programs that a share of the rollouts "
+                         f"run, from {', '.join(PROGRAMS)}; their successful calls are "
+                         "imitated and the in-run checks score them too")
+    si.add_argument("--program-fraction", type=_fraction, default=0.5,
+                    help="share of the rollouts that are programs (with --program)")
     si.add_argument("--dataset", type=Path, default=None,
                     help="the BC dataset kept as anchor (default: the policy's run's)")
     si.add_argument("--cache", choices=FRAME_CACHES, default="auto", help=CACHE_HELP)

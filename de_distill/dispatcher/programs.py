@@ -17,31 +17,67 @@ class Program:
     name: str
     """Program name, e.g. ``two-towers``."""
     calls: tuple[ExecutorCall, ...]
-    """Executor calls, in order."""
-    goal: tuple[tuple[str, str], ...]
-    """(top, bottom) stacks that must all hold at the end."""
+    """Executor calls, in order; each builds one stack, and all of them must hold at the end."""
+
+    @property
+    def goal(self) -> tuple[tuple[str, str], ...]:
+        """(top, bottom) stacks that must all hold at the end: one per call."""
+        return tuple(call.args for call in self.calls)
+
+    @property
+    def objects(self) -> int:
+        """How many different objects the program names (4 needs the four-objects scene)."""
+        return len({name for call in self.calls for name in call.args})
 
 
 def two_towers(a: str, b: str, c: str, d: str) -> Program:
     """Four objects: stack a on b, then c on d."""
-    return Program("two-towers", (ExecutorCall("stack", (a, b)), ExecutorCall("stack", (c, d))),
-                   ((a, b), (c, d)))
+    return Program("two-towers", (ExecutorCall("stack", (a, b)), ExecutorCall("stack", (c, d))))
 
 
 def triple_stack(a: str, b: str, c: str) -> Program:
     """Three objects: stack a on b, then c on a."""
-    return Program("triple-stack", (ExecutorCall("stack", (a, b)), ExecutorCall("stack", (c, a))),
-                   ((a, b), (c, a)))
+    return Program("triple-stack", (ExecutorCall("stack", (a, b)), ExecutorCall("stack", (c, a))))
 
 
-PROGRAMS = {"two-towers": (two_towers, 4), "triple-stack": (triple_stack, 3)}
+def four_stack(a: str, b: str, c: str, d: str) -> Program:
+    """Four objects, one tower: stack a on b, then c on a, then d on c."""
+    return Program("four-stack", (ExecutorCall("stack", (a, b)), ExecutorCall("stack", (c, a)),
+                                  ExecutorCall("stack", (d, c))))
+
+
+PROGRAMS = {"two-towers": (two_towers, 4), "triple-stack": (triple_stack, 3),
+            "four-stack": (four_stack, 4)}
 """Program builders by name, with the number of objects each takes."""
+PROGRAM_OBJECTS = {"two-towers": ("red", "blue", "green", "magenta"),
+                   "triple-stack": ("red", "blue", "green"),
+                   "four-stack": ("red", "blue", "green", "magenta")}
+"""Objects each program is evaluated with (four objects need the four-objects scene)."""
+
+
+def check_program(name: str) -> str:
+    """``name`` if it names a program, else a ValueError listing them."""
+    if name not in PROGRAMS:
+        raise ValueError(f"unknown program {name!r}; choose from {', '.join(PROGRAMS)}")
+    return name
+
+
+def check_switch(switch: str) -> str:
+    """``switch`` if it is a switch rule, else a ValueError listing them."""
+    if switch not in SWITCH_RULES:
+        raise ValueError(f"unknown switch rule {switch!r}; choose from {', '.join(SWITCH_RULES)}")
+    return switch
+
+
+def program_calls(name: str) -> int:
+    """How many executor calls program ``name`` makes."""
+    build, n = PROGRAMS[check_program(name)]
+    return len(build(*(f"object{i}" for i in range(n))).calls)
 
 
 def make_program(name: str, objects: tuple[str, ...]) -> Program:
-    if name not in PROGRAMS:
-        raise ValueError(f"unknown program {name!r}; choose from {', '.join(PROGRAMS)}")
-    build, n = PROGRAMS[name]
+    """The program ``name`` over ``objects`` (as many different ones as it takes)."""
+    build, n = PROGRAMS[check_program(name)]
     if len(objects) != n or len(set(objects)) != n:
         raise ValueError(f"program {name!r} takes {n} different objects, got {list(objects)}")
     return build(*objects)
@@ -51,11 +87,8 @@ class ProgramCursor:
     """Tracks which call of a program is active and decides when to move on."""
 
     def __init__(self, program: Program, switch: str = "success", time_limit: int = 300) -> None:
-        if switch not in SWITCH_RULES:
-            raise ValueError(
-                f"unknown switch rule {switch!r}; choose from {', '.join(SWITCH_RULES)}")
         self.program = program
-        self.switch = switch
+        self.switch = check_switch(switch)
         self.time_limit = time_limit
         """Steps a call may run (with ``time``, the steps it always runs)."""
         self.index = 0

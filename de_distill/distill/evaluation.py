@@ -6,11 +6,13 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from de_distill.dispatcher.programs import PROGRAM_OBJECTS, make_program
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.policy_teacher import StudentTeacher
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.seeds import FINETUNE_SELECTION_SEED, SELECTION_SEED
 from de_distill.sim.task import StackTask
+from de_distill.teachers.program_rollout import run_program
 from de_distill.teachers.rollout import run_episode
 
 
@@ -41,6 +43,31 @@ def evaluate_pairs(policy: ExecutorPolicy, pairs: tuple[str, ...], sets: tuple[s
             for pair in pairs}
 
 
+def evaluate_programs(policy: ExecutorPolicy, programs: tuple[str, ...], sets: tuple[str, ...],
+                      episodes: int, seed: int = FINETUNE_SELECTION_SEED,
+                      call_steps: int = 400) -> dict[str, dict[str, float]]:
+    """Fine-tuning's closed-loop program checks: success per program and set, each over its
+    evaluation objects (``PROGRAM_OBJECTS``), calls switching on success."""
+    rates, threads = {}, torch.get_num_threads()
+    torch.set_num_threads(1)
+    for name in programs:
+        program = make_program(name, PROGRAM_OBJECTS[name])
+        rates[name] = {}
+        for object_set in sets:
+            env = RGBStackingEnv(object_set=object_set, terminate_on_success=False,
+                                 condition="four-objects" if program.objects == 4 else "none",
+                                 max_steps=call_steps * len(program.calls))
+            student = StudentTeacher(policy)
+            student.bind(env)
+            wins = sum(run_program(env, student, program, seed=seed + i, switch="success",
+                                   time_limit=call_steps).success for i in range(episodes))
+            rates[name][object_set] = wins / episodes
+            env.close()
+    torch.set_num_threads(threads)
+    return rates
+
+
 def mean_success(rates: dict[str, dict[str, float]]) -> float:
-    """The mean of :func:`evaluate_pairs`' rates over every pair and set."""
+    """The mean of :func:`evaluate_pairs`' (and :func:`evaluate_programs`') rates over every
+    pair (program) and set."""
     return float(np.mean([r for per in rates.values() for r in per.values()]))

@@ -1,8 +1,10 @@
 """Environment wrappers for RL fine-tuning of the executor, and their vectorised form.
 
-Three small wrappers, composed in :func:`make_finetune_env`:
+Four small wrappers, composed in :func:`make_finetune_env`:
 
 - :class:`RandomTask` draws every episode's colour pair and object set (seeded);
+- :class:`ProgramEpisodes` turns a share of the episodes into dispatcher programs and marks
+  where each executor call ends (self-imitation);
 - :class:`PrivilegedObservation` adds ``obs["privileged"]``, the critic's task-relative state
   (the actor never sees it: asymmetric actor-critic);
 - :class:`DispatcherObservation` replaces the camera images by the dispatcher's views of the
@@ -19,11 +21,19 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from de_distill.dispatcher import Dispatcher, scene_dispatcher
+from de_distill.dispatcher import Dispatcher, ExecutorCall, scene_dispatcher
+from de_distill.dispatcher.programs import (
+    PROGRAMS,
+    Program,
+    ProgramCursor,
+    make_program,
+    program_calls,
+)
 from de_distill.parallel import die_with_parent
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
-from de_distill.sim.task import StackTask
+from de_distill.sim.objects import COLOURS, EXTRA_PROP
+from de_distill.sim.task import StackTask, is_stacked
 
 PRIVILEGED_NAMES: tuple[str, ...] = (
     "tcp_x", "tcp_y", "tcp_z",
@@ -83,6 +93,90 @@ class RandomTask(gym.Wrapper):
         return self.env.reset(seed=seed, options=options)
 
 
+def call_job(program: Program, index: int) -> str:
+    """The name of a program's call as a fine-tuning job: ``PROGRAM:K`` (K from 1), or the
+    pair's name for a single pair."""
+    return program.name if len(program.calls) == 1 else f"{program.name}:{index + 1}"
+
+
+class ProgramEpisodes(gym.Wrapper):
+    """Make a share of the episodes dispatcher programs, and mark where each call ends.
+
+    With probability ``fraction`` an episode runs one of ``programs`` over the scene's objects
+    in a random order (four-object programs in the ``four-objects`` scene); other episodes
+    are the single pair the wrapped environment draws (a one-call program). A call succeeds
+    when the environment reports success and every earlier call's stack still stands; the
+    task then moves to the next call, as it does after ``call_steps`` steps; the episode
+    terminates on the last call's success and is truncated when that call's time runs out.
+    The wrapped environment must not end episodes itself (``terminate_on_success=False``,
+    ``max_steps`` >= ``call_steps`` x the longest program's calls).
+
+    Every info names the ``job`` (:func:`call_job`) the next observation serves, and
+    ``call_end``: 1 if a call succeeded with this step, 0 if one ran out of time, -1 if none
+    ended, with that call's ``ended_job``.
+    """
+
+    def __init__(self, env: gym.Env, programs: Sequence[str], fraction: float,
+                 call_steps: int, base_condition: str = "none") -> None:
+        super().__init__(env)
+        base: RGBStackingEnv = env.unwrapped
+        longest = max(map(program_calls, programs), default=1)
+        if base.config.terminate_on_success or base.config.max_steps < call_steps * longest:
+            raise ValueError(f"ProgramEpisodes needs RGBStackingEnv(terminate_on_success=False,"
+                             f" max_steps>={call_steps * longest})")
+        if not 0.0 <= fraction <= 1.0:
+            raise ValueError(f"program fraction {fraction} must be in [0, 1]")
+        self.programs, self.fraction, self.call_steps = tuple(programs), fraction, call_steps
+        self.base_condition = base_condition
+        self._rng = np.random.default_rng()
+        self._cursor: ProgramCursor | None = None
+
+    def _draw(self, name: str) -> Program:
+        """Program ``name`` over the first objects of a random order of its scene's."""
+        n = PROGRAMS[name][1]
+        scene = COLOURS + ((EXTRA_PROP,) if n == 4 else ())
+        return make_program(name, tuple(str(o) for o in self._rng.permutation(scene)[:n]))
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:
+            self._rng = np.random.default_rng([seed, 1])
+        options = dict(options or {})
+        program = None
+        if self.programs and self._rng.random() < self.fraction:
+            program = self._draw(self.programs[self._rng.integers(len(self.programs))])
+            options["task"] = StackTask(*program.calls[0].args)
+            options["condition"] = ("four-objects" if program.objects == 4
+                                    else self.base_condition)
+        elif self.programs:
+            options["condition"] = self.base_condition
+        obs, info = self.env.reset(seed=seed, options=options)
+        base: RGBStackingEnv = self.env.unwrapped
+        if program is None:
+            task = base.task
+            program = Program(task.name, (ExecutorCall("stack", (task.top, task.bottom)),))
+        self._cursor = ProgramCursor(program, "success", self.call_steps)
+        return obs, info | {"job": call_job(program, 0), "call_end": -1, "ended_job": ""}
+
+    def step(self, action):
+        obs, reward, _, _, info = self.env.step(action)
+        cursor, base = self._cursor, self.env.unwrapped
+        standing = all(is_stacked(base.scene, StackTask(*call.args), ignore_robot=True)
+                       for call in cursor.program.calls[:cursor.index])
+        won = bool(info["success"]) and standing
+        ended_job = call_job(cursor.program, cursor.index)
+        timed_out = cursor.last and cursor.steps_in_call + 1 >= cursor.time_limit
+        switched = cursor.update(won)
+        terminated = cursor.last and won and not switched
+        truncated = timed_out and not terminated
+        if switched:
+            base.set_task(StackTask(*cursor.call.args))
+        ended = switched or terminated or truncated
+        info = info | {"success": terminated, "job": call_job(cursor.program, cursor.index),
+                       "call_end": int(won) if ended else -1,
+                       "ended_job": ended_job if ended else ""}
+        return obs, reward, terminated, truncated, info
+
+
 class PrivilegedObservation(gym.Wrapper):
     """Add ``obs["privileged"]``: TCP, top and bottom object centres, stage progress, time."""
 
@@ -123,6 +217,7 @@ class DispatcherObservation(gym.Wrapper):
         self.representation, self.backend, self.cameras = representation, backend, tuple(cameras)
         self.edge_method = edge_method
         self._dispatcher: Dispatcher | None = None
+        self._task: StackTask | None = None
         size = env.unwrapped.config.image_size
         spaces = {k: v for k, v in env.observation_space.spaces.items()
                   if k not in CAMERA_NAMES and k != "physics"}
@@ -139,11 +234,16 @@ class DispatcherObservation(gym.Wrapper):
         base: RGBStackingEnv = self.env.unwrapped
         self._dispatcher = scene_dispatcher(base.scene, self.backend, self.representation,
                                             self.edge_method, self.cameras)
+        self._task = base.task
         self._dispatcher.set_task(base.task.text)
         return self._views(obs), info
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
+        task = self.env.unwrapped.task
+        if task != self._task:  # a program moved to its next call
+            self._task = task
+            self._dispatcher.set_task(task.text)
         return self._views(obs), reward, terminated, truncated, info
 
 
@@ -151,14 +251,23 @@ def make_finetune_env(pairs: Sequence[str], sets: Sequence[str], representation:
                       backend: str, cameras: Sequence[str], image_size: int = 64,
                       max_steps: int = 400,
                       cell_weights: Mapping[str, float] | None = None,
-                      edge_method: str = "canny") -> gym.Env:
+                      edge_method: str = "canny", programs: Sequence[str] | None = None,
+                      program_fraction: float = 0.0) -> gym.Env:
     """One fine-tuning environment: random task (see :class:`RandomTask`), dispatcher views,
-    privileged critic state."""
-    env = RGBStackingEnv(object_set=sets[0], image_size=image_size, max_steps=max_steps,
-                         cameras=tuple(cameras))
-    return DispatcherObservation(PrivilegedObservation(RandomTask(env, pairs, sets,
-                                                                  cell_weights)),
-                                 representation, backend, cameras, edge_method)
+    privileged critic state; with ``programs`` (possibly empty), :class:`ProgramEpisodes`
+    in between, each call ``max_steps`` long."""
+    if programs is None:
+        env = RGBStackingEnv(object_set=sets[0], image_size=image_size, max_steps=max_steps,
+                             cameras=tuple(cameras))
+        tasks = RandomTask(env, pairs, sets, cell_weights)
+    else:
+        longest = max(map(program_calls, programs), default=1)
+        env = RGBStackingEnv(object_set=sets[0], image_size=image_size, cameras=tuple(cameras),
+                             max_steps=max_steps * longest, terminate_on_success=False)
+        tasks = ProgramEpisodes(RandomTask(env, pairs, sets, cell_weights), programs,
+                                program_fraction, max_steps)
+    return DispatcherObservation(PrivilegedObservation(tasks), representation, backend,
+                                 cameras, edge_method)
 
 
 def make_vector_env(num_envs: int, **kwargs: Any) -> gym.vector.VectorEnv:

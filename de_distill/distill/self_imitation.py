@@ -26,11 +26,12 @@ from tqdm import tqdm
 from de_distill.datasets.features import camera_key
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.staging import write_npz
+from de_distill.dispatcher.programs import check_program
 from de_distill.distill.batches import frame_batch
 from de_distill.distill.cell_weighting import cell_counts, failure_probabilities, success_weights
 from de_distill.distill.checkpoints import load_optimizer, load_run_executor, save_checkpoint
 from de_distill.distill.choices import CELL_SAMPLINGS, CELL_WEIGHTINGS
-from de_distill.distill.evaluation import evaluate_pairs, mean_success
+from de_distill.distill.evaluation import evaluate_pairs, evaluate_programs, mean_success
 from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.precision import autocast_bf16
@@ -86,7 +87,15 @@ class SelfImitationConfig:
     num_envs: int = 2
     """Environment processes (one per core)."""
     max_steps: int = 400
-    """Episode length, of rollouts and closed-loop checks alike."""
+    """Episode length, of rollouts and closed-loop checks alike (a program's: per call)."""
+    programs: tuple[str, ...] = ()
+    """Dispatcher programs (``triple-stack``, ``two-towers``, ``four-stack``) that a
+    ``program_fraction`` share of the rollouts run, over the scene's objects in a random
+    order; each call's frames are kept if it succeeded with the earlier stacks standing. The
+    in-run checks then score the programs too."""
+    program_fraction: float = 0.5
+    """Share of the rollouts that are programs when ``programs`` are given (the rest are
+    single pairs, which keep what the policy already does)."""
     eval_episodes: int = 2
     """Episodes per pair and evaluation set after each round (``FINETUNE_SELECTION_SEED``+)."""
     eval_sets: tuple[str, ...] = ()
@@ -106,8 +115,8 @@ class SelfImitationConfig:
     """Free-form notes stored with the run."""
 
 
-def successful_episodes(frames: list[list[tuple]], success: list[bool]) -> list[list[tuple]]:
-    """The episodes whose return (success) is 1: RWR's weights for a 0/1 return."""
+def successful_episodes(frames: list, success: list[bool]) -> list:
+    """The episodes (or calls) whose return (success) is 1: RWR's weights for a 0/1 return."""
     return [episode for episode, won in zip(frames, success, strict=True) if won]
 
 
@@ -128,24 +137,28 @@ def explore(policy: ExecutorPolicy, views: torch.Tensor, state: torch.Tensor, no
 def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
                   generator: torch.Generator, progress: bool,
                   cell_weights: dict[str, float] | None = None) -> dict[str, np.ndarray]:
-    """Roll out ``cfg.episodes`` episodes (cells drawn uniformly, or by ``cell_weights``);
-    returns the successes' frames (``images`` uint8 (n, cameras, H, W, 3), ``state``,
-    ``action``, ``cell`` ``SET/PAIR``), every episode's ``episode_cell`` and
-    ``episode_success``, and the round's ``env_steps``."""
+    """Roll out ``cfg.episodes`` episodes (cells drawn uniformly, or by ``cell_weights``; a
+    ``cfg.program_fraction`` share of them ``cfg.programs``); returns the frames of every
+    executor call that succeeded (``images`` uint8 (n, cameras, H, W, 3), ``state``,
+    ``action``, ``cell`` ``SET/JOB``, JOB a pair or ``PROGRAM:K``), every call's
+    ``episode_cell`` and ``episode_success`` (a single pair's episode is one call), and the
+    round's ``env_steps``."""
     envs = make_vector_env(cfg.num_envs, pairs=cfg.pairs, sets=cfg.sets,
                            representation=policy.config.representation,
                            backend=policy.config.backend, cameras=policy.config.cameras,
                            edge_method=policy.config.edge_method,
                            image_size=policy.config.image_size, max_steps=cfg.max_steps,
-                           cell_weights=cell_weights)
+                           cell_weights=cell_weights, programs=cfg.programs,
+                           program_fraction=cfg.program_fraction)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # batch-of-two inference: the cores belong to the environments
     running: list[list[tuple]] = [[] for _ in range(cfg.num_envs)]
-    finished, success, cells, env_steps = [], [], [], 0
+    calls: list[tuple[list[tuple], str, bool]] = []  # (frames, cell, success) per ended call
+    episodes, env_steps = 0, 0
     bar = tqdm(total=cfg.episodes, desc="rollouts", unit="ep", disable=not progress)
     try:
         obs, _ = envs.reset(seed=seed)
-        while len(finished) < cfg.episodes:
+        while episodes < cfg.episodes:
             action = explore(policy, torch.from_numpy(obs["views"]),
                              torch.from_numpy(obs["state"]), cfg.noise, generator)
             for i in range(cfg.num_envs):
@@ -153,21 +166,25 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
                                    action[i].numpy()))
             obs, _, terminated, truncated, info = envs.step(action.numpy())
             env_steps += cfg.num_envs
-            for i in np.flatnonzero(terminated | truncated):
-                if len(finished) < cfg.episodes:
-                    finished.append(running[i])
-                    success.append(bool(info["final_info"]["success"][i]))
-                    cells.append(cell_key(info["final_info"]["object_set"][i],
-                                          info["final_info"]["pair"][i]))
+            done = terminated | truncated
+            for i in range(cfg.num_envs):
+                step_info = info["final_info"] if done[i] else info  # same-step autoreset
+                if step_info["call_end"][i] >= 0:
+                    calls.append((running[i], cell_key(step_info["object_set"][i],
+                                                       step_info["ended_job"][i]),
+                                  bool(step_info["call_end"][i])))
+                    running[i] = []
+                if done[i] and episodes < cfg.episodes:
+                    episodes += 1
                     bar.update()
-                    bar.set_postfix(success=f"{np.mean(success):.0%}")
-                running[i] = []
+                    bar.set_postfix(calls=f"{np.mean([won for *_, won in calls]):.0%}")
     finally:
         envs.close()
         bar.close()
         torch.set_num_threads(threads)
-    won = successful_episodes(list(zip(finished, cells, strict=True)), success)
-    kept = [frame for episode, _ in won for frame in episode]
+    won = successful_episodes([(frames, cell) for frames, cell, _ in calls],
+                              [success for *_, success in calls])
+    kept = [frame for frames, _ in won for frame in frames]
     cams, size = len(policy.config.cameras), policy.config.image_size
     arrays = {
         "images": np.stack([f[0] for f in kept]) if kept
@@ -176,10 +193,10 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
         else np.zeros((0, policy.config.state_dim), np.float32),
         "action": np.stack([f[2] for f in kept]) if kept else np.zeros((0, 5), np.float32),
         "cell": np.repeat(np.array([c for _, c in won], dtype=np.str_),
-                          [len(episode) for episode, _ in won]),
+                          [len(frames) for frames, _ in won]),
     }
-    return arrays | {"episode_cell": np.array(cells, dtype=np.str_),
-                     "episode_success": np.array(success, dtype=bool),
+    return arrays | {"episode_cell": np.array([c for _, c, _ in calls], dtype=np.str_),
+                     "episode_success": np.array([w for *_, w in calls], dtype=bool),
                      "env_steps": np.array(env_steps)}
 
 
@@ -215,6 +232,8 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
 
     if cfg.noise < 0:
         raise ValueError(f"--noise {cfg.noise} is negative; give a standard deviation >= 0")
+    for name in cfg.programs:
+        check_program(name)
     if cfg.cell_weighting not in CELL_WEIGHTINGS:
         raise ValueError(f"unknown --cell-weighting {cfg.cell_weighting!r}; choose from "
                          f"{', '.join(CELL_WEIGHTINGS)}")
@@ -251,6 +270,8 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
         policy.eval()
         rates = evaluate_pairs(policy, cfg.pairs, sets, cfg.eval_episodes,
                                max_steps=cfg.max_steps)
+        rates |= evaluate_programs(policy, cfg.programs, sets, cfg.eval_episodes,
+                                   call_steps=cfg.max_steps)
         score = mean_success(rates)
         history.append({"round": done, "success": rates, "mean": score} | rollout)
         tb.add_scalar("eval/success", score, done)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
+from collections import Counter
 from collections.abc import Iterator
 from concurrent.futures import as_completed
 from dataclasses import asdict, dataclass, field
@@ -18,20 +19,23 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from de_distill.dispatcher.programs import PROGRAMS, make_program
-from de_distill.eval.programs import run_program
+from de_distill.dispatcher.programs import (
+    PROGRAM_OBJECTS,
+    Program,
+    check_program,
+    check_switch,
+    make_program,
+)
 from de_distill.eval.stats import wilson_interval
 from de_distill.parallel import make_pool
-from de_distill.sim.env import CONDITIONS, RGBStackingEnv
+from de_distill.sim.env import RGBStackingEnv, check_condition
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.seeds import EVAL_SEED
 from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
+from de_distill.teachers.program_rollout import run_program
 from de_distill.teachers.rollout import run_episode
 
-PROGRAM_OBJECTS = {"two-towers": ("red", "blue", "green", "magenta"),
-                   "triple-stack": ("red", "blue", "green")}
-"""Objects each program is run with (two towers needs the four-objects scene)."""
 PROGRAM_STEPS = 300
 """Time limit per executor call in program episodes."""
 
@@ -57,18 +61,20 @@ class SweepConfig:
     condition: str = "none"
     """Scene variation (robustness study)."""
     program: str = ""
-    """Dispatcher program (``two-towers``, ``triple-stack``) instead of single pairs."""
+    """Dispatcher program (``two-towers``, ``triple-stack``, ``four-stack``) instead of single
+    pairs."""
+    switch: str = "time"
+    """When a program moves to its next call: ``time`` (after ``PROGRAM_STEPS``) or
+    ``success`` (on the sub-task's success signal, at the latest after ``PROGRAM_STEPS``)."""
     out: str = ""
     """Directory caching finished cells (empty: no caching)."""
 
     def validate(self) -> None:
         """Fail on bad input before any process starts."""
-        if self.condition not in CONDITIONS:
-            raise ValueError(f"unknown condition {self.condition!r}; choose from "
-                             f"{', '.join(CONDITIONS)}")
-        if self.program and self.program not in PROGRAMS:
-            raise ValueError(f"unknown program {self.program!r}; choose from "
-                             f"{', '.join(PROGRAMS)}")
+        check_condition(self.condition)
+        if self.program:
+            check_program(self.program)
+        check_switch(self.switch)
         for pair in self.pairs:
             StackTask.parse(pair)
         for name in self.sets:
@@ -98,6 +104,10 @@ class CellResult:
     """Seed of the cell's first episode."""
     weights: str = ""
     """Digest of the policy's files when it was loaded from disk (:func:`weights_digest`)."""
+    failures: dict[str, int] = field(default_factory=dict)
+    """Failed program episodes by cause (``call K: KIND``, see ``teachers.program_rollout``)."""
+    switch: str = ""
+    """The program's switch rule ("" for single pairs)."""
     rate: float = field(init=False)
     ci_low: float = field(init=False)
     ci_high: float = field(init=False)
@@ -156,13 +166,19 @@ def cell_path(out: Path, policy: str, object_set: str, pair: str) -> Path:
     return out / "cells" / f"{_slug(policy)}__{object_set}__{pair}.json"
 
 
+def cell_program(cfg: SweepConfig) -> Program | None:
+    """The program a cell runs, with its objects, or None for single pairs."""
+    return make_program(cfg.program, PROGRAM_OBJECTS[cfg.program]) if cfg.program else None
+
+
 def make_env(cfg: SweepConfig, object_set: str, render_images: bool = True) -> RGBStackingEnv:
     """The environment of a cell (privileged policies need no images)."""
-    condition = "four-objects" if cfg.program == "two-towers" else cfg.condition
-    if cfg.program:
+    program = cell_program(cfg)
+    if program is not None:
+        condition = "four-objects" if program.objects == 4 else cfg.condition
         return RGBStackingEnv(object_set=object_set, condition=condition,
                               render_images=render_images, terminate_on_success=False,
-                              max_steps=PROGRAM_STEPS * 2)
+                              max_steps=PROGRAM_STEPS * len(program.calls))
     return RGBStackingEnv(object_set=object_set, condition=condition,
                           render_images=render_images)
 
@@ -175,14 +191,15 @@ def run_cell(cfg: SweepConfig, policy_spec: str, object_set: str, pair: str) -> 
     env = make_env(cfg, object_set, render_images=policy_spec != "scripted")
     policy = make_teacher(policy_spec)
     policy.bind(env)
-    successes, returns, steps = 0, 0.0, 0
+    program = cell_program(cfg)
+    successes, returns, steps, failures = 0, 0.0, 0, Counter()
     for i in range(cfg.episodes):
-        if cfg.program:
-            program = make_program(cfg.program, PROGRAM_OBJECTS[cfg.program])
-            r = run_program(env, policy, program, seed=cfg.seed + i, switch="time",
+        if program is not None:
+            r = run_program(env, policy, program, seed=cfg.seed + i, switch=cfg.switch,
                             time_limit=PROGRAM_STEPS)
             successes += r.success
             steps += r.steps
+            failures.update([r.failure] if r.failure else [])
         else:
             r = run_episode(env, policy, seed=cfg.seed + i, task=StackTask.parse(pair))
             successes += r.success
@@ -192,7 +209,9 @@ def run_cell(cfg: SweepConfig, policy_spec: str, object_set: str, pair: str) -> 
     n = cfg.episodes
     return CellResult(policy=policy_spec, object_set=object_set, pair=pair, successes=successes,
                       episodes=n, mean_return=returns / n, mean_steps=steps / n,
-                      condition=cfg.condition, seed=cfg.seed)
+                      condition=cfg.condition, seed=cfg.seed,
+                      failures=dict(sorted(failures.items())),
+                      switch=cfg.switch if program else "")
 
 
 def _store(out: Path, cell: CellResult) -> None:
@@ -215,8 +234,10 @@ def iter_sweep(cfg: SweepConfig) -> Iterator[CellResult]:
                 path = cell_path(out, policy, object_set, pair) if out else None
                 if path is not None and path.is_file():
                     cached = CellResult.from_dict(json.loads(path.read_text()))
-                    if (cached.episodes, cached.condition, cached.seed, cached.weights) == (
-                            cfg.episodes, cfg.condition, cfg.seed, weights[policy]):
+                    if (cached.episodes, cached.condition, cached.seed, cached.weights,
+                            cached.switch) == (cfg.episodes, cfg.condition, cfg.seed,
+                                               weights[policy],
+                                               cfg.switch if cfg.program else ""):
                         yield cached
                         continue
                 todo.append((policy, object_set, pair))

@@ -34,6 +34,15 @@ CONDITIONS: tuple[str, ...] = ("none", "background", "background:train", "backgr
 """Scene variations of the robustness study (``none`` is the benchmark scene; ``background``
 is ``background:heldout``: a look per episode from ``sim.backgrounds``' held-out family)."""
 
+
+
+def check_condition(condition: str) -> str:
+    """``condition`` if it is one of ``CONDITIONS``, else a ValueError naming them."""
+    if condition not in CONDITIONS:
+        raise ValueError(f"unknown condition {condition!r}; choose from {', '.join(CONDITIONS)}")
+    return condition
+
+
 FLOOR_HEIGHT = float(BASKET_CENTRE[2])
 WORKSPACE_CENTRE = np.array([0.6, 0.0, 0.1698])
 WORKSPACE_SIZE = np.array([0.25, 0.25, 0.2])
@@ -85,7 +94,7 @@ class RGBStackingEnv(gym.Env):
     """Stack TOP on BOTTOM with a Cartesian parallel-jaw gripper, 5-D action in [-1, 1].
 
     Reset options: ``task`` (``"stack red on blue"``, ``"green-on-red"`` or a pair),
-    ``object_set`` (override for this and later episodes).
+    ``object_set`` and ``condition`` (overrides for this and later episodes).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -97,10 +106,7 @@ class RGBStackingEnv(gym.Env):
                 raise TypeError(f"unknown environment option {key!r}")
             setattr(config, key, value)
         check_object_set(config.object_set)
-        if config.condition not in CONDITIONS:
-            raise ValueError(
-                f"unknown condition {config.condition!r}; choose from {', '.join(CONDITIONS)}"
-            )
+        check_condition(config.condition)
         unknown = set(config.cameras) - set(CAMERA_NAMES)
         if unknown:
             raise ValueError(f"unknown cameras {sorted(unknown)}; choose from {CAMERA_NAMES}")
@@ -193,12 +199,15 @@ class RGBStackingEnv(gym.Env):
         options = dict(options or {})
         if "object_set" in options:
             self.config.object_set = check_object_set(options.pop("object_set"))
+        if "condition" in options:
+            self.config.condition = check_condition(options.pop("condition"))
         if "task" in options:
             task = StackTask.parse(options.pop("task"))
             self._check_task_objects(task, self._scene_props(task))
             self.task = task
         if options:
-            raise ValueError(f"unknown reset options {sorted(options)}; use task, object_set")
+            raise ValueError(f"unknown reset options {sorted(options)}; use task, object_set, "
+                             "condition")
         scene = self._ensure_scene(self._layout(self.np_random))
         self._sample_initial_state(scene, self.np_random)
         self._steps = 0

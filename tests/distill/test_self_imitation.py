@@ -213,3 +213,30 @@ def test_failure_sampling_rolls_out_where_the_policy_failed(anchor, tmp_path):
     with np.load(run / "rounds" / "round_1.npz") as kept:
         visited = list(kept["episode_cell"])
     assert visited.count("cubes/blue-on-green") >= 5  # uniform draws: 3 of 6 expected
+
+
+def test_program_rollouts_record_every_call_and_the_checks_score_programs(anchor, tmp_path):
+    run = self_imitate(_cfg(anchor, tmp_path / "run", programs=("triple-stack",),
+                            program_fraction=1.0, max_steps=20, steps=2), progress=False)
+    with np.load(run / "rounds" / "round_0.npz") as kept:
+        # an untrained policy times out in each call: two calls of 20 steps per episode
+        assert list(kept["episode_cell"]) == ["cubes/triple-stack:1",
+                                              "cubes/triple-stack:2"] * 2
+        assert int(kept["env_steps"]) == 80 and not kept["episode_success"].any()
+    assert set(_history(run)[0]["success"]) == {"green-on-red", "triple-stack"}
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--program", "pyramid"], "unknown program 'pyramid'"),
+    (["--program", "triple-stack", "--program-fraction", "2"], "not a fraction"),
+    (["--program", "triple-stack", "--algo", "ppo"], "--algo self-imitation only"),
+])
+def test_bad_program_flags_exit_2_in_one_line(anchor, tmp_path, capsys, argv, message):
+    views, policy = anchor
+    with pytest.raises(SystemExit) as exc:
+        code = main(["finetune", "--policy", str(policy), "--out", str(tmp_path / "x"),
+                     "--dataset", str(views), *argv])
+        raise SystemExit(code)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exc.value.code == 2 and len(err) == 1 and message in err[0]
+    assert not (tmp_path / "x").exists()

@@ -5,13 +5,11 @@ import pytest
 import torch
 
 from de_distill.cli import main
-from de_distill.dispatcher.programs import make_program
+from de_distill.dispatcher.programs import PROGRAM_OBJECTS, make_program
 from de_distill.distill.configuration_executor import ExecutorConfig
 from de_distill.distill.modeling_executor import ExecutorPolicy
-from de_distill.eval.programs import run_program
 from de_distill.eval.stats import wilson_interval
 from de_distill.eval.sweep import (
-    PROGRAM_OBJECTS,
     PROGRAM_STEPS,
     SweepConfig,
     cell_path,
@@ -23,6 +21,7 @@ from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.sim.objects import RGBA
 from de_distill.sim.seeds import EVAL_SEED
 from de_distill.teachers import Teacher, make_teacher
+from de_distill.teachers.program_rollout import run_program
 from de_distill.teachers.rollout import PolicyError, run_episode
 
 
@@ -107,21 +106,28 @@ def test_cached_cells_are_redone_when_the_checkpoint_changes(tmp_path):
     assert again.mean_steps > 0 and again.weights not in ("", first.weights)
 
 
-@pytest.mark.parametrize("program", ["two-towers", "triple-stack"])
-def test_programs_evaluate(program, tmp_path):
-    """A program cell is the program run with the sweep's seed, objects and time switch."""
-    results = run_sweep(SweepConfig(sets=("cubes",), program=program, episodes=1,
-                                    out=str(tmp_path)), progress=False)
+@pytest.mark.parametrize("program,switch", [("two-towers", "time"), ("triple-stack", "time"),
+                                            ("four-stack", "success")])
+def test_programs_evaluate(program, switch, tmp_path):
+    """A program cell is the program run with the sweep's seed, objects and switch rule, its
+    failures counted by cause."""
+    results = run_sweep(SweepConfig(sets=("cubes",), program=program, switch=switch,
+                                    episodes=1, out=str(tmp_path)), progress=False)
     assert [r.pair for r in results] == [program] and results[0].episodes == 1
+    assert results[0].switch == switch
+    calls = make_program(program, PROGRAM_OBJECTS[program]).calls
     env = RGBStackingEnv(object_set="cubes", render_images=False, terminate_on_success=False,
-                         condition="four-objects" if program == "two-towers" else "none",
-                         max_steps=2 * PROGRAM_STEPS)
+                         condition="none" if program == "triple-stack" else "four-objects",
+                         max_steps=len(calls) * PROGRAM_STEPS)
     expert = make_teacher("scripted")
     expert.bind(env)
     direct = run_program(env, expert, make_program(program, PROGRAM_OBJECTS[program]),
-                         seed=EVAL_SEED, switch="time", time_limit=PROGRAM_STEPS)
+                         seed=EVAL_SEED, switch=switch, time_limit=PROGRAM_STEPS)
     assert results[0].successes == int(direct.success)
-    assert results[0].mean_steps == direct.steps > PROGRAM_STEPS  # the first call ran its limit
+    assert results[0].failures == ({direct.failure: 1} if direct.failure else {})
+    assert results[0].mean_steps == direct.steps
+    if switch == "time":
+        assert direct.steps > PROGRAM_STEPS  # the first call ran its limit
 
 
 def test_condition_cells(tmp_path):
@@ -150,6 +156,7 @@ def test_condition_cells(tmp_path):
     (["eval", "--workers", "x"], "--workers"),
     (["eval", "--condition", "fog"], "--condition"),
     (["eval", "--program", "pyramid"], "--program"),
+    (["eval", "--program", "triple-stack", "--switch", "never"], "--switch"),
 ])
 def test_cli_bad_flags_exit_2_naming_the_flag(argv, flag, capsys):
     with pytest.raises(SystemExit) as exc:

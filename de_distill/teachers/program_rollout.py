@@ -1,0 +1,108 @@
+"""Closed-loop episodes of dispatcher programs (the executor called in sequence), and why
+each failed one failed, read from the physics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from de_distill.dispatcher.programs import Program, ProgramCursor
+from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.task import StackTask, is_stacked
+from de_distill.teachers.base import Teacher
+from de_distill.teachers.rollout import act_checked
+
+FAILURE_KINDS: tuple[str, ...] = ("never-grasped", "not-stacked", "knocked-over", "fell-off",
+                                  "not-released")
+"""Why a call failed: its top object was never grasped; grasped but never put on its bottom
+one (a time-out); an earlier call's stack no longer holds (knocked over while this call ran);
+its own stack formed but did not hold to the end (the top fell or was pulled off); every
+stack stands at the end but the gripper still touches the last top object."""
+
+
+@dataclass
+class CallTrace:
+    """What the physics showed while one call was active."""
+
+    held_at_start: tuple[bool, ...]
+    """Whether each goal stack stood (robot contact allowed) when the call became active."""
+    grasped: bool = False
+    """The call's top object was in the gripper at some step."""
+    stacked: bool = False
+    """The call's stack formed at some step (robot contact allowed)."""
+
+
+@dataclass(frozen=True)
+class ProgramResult:
+    success: bool
+    """All goal stacks hold at the end."""
+    calls_succeeded: tuple[bool, ...]
+    """Whether each call's own sub-task succeeded while it was active."""
+    steps: int
+    failure: str = ""
+    """``call K: KIND`` (K from 1, KIND one of :data:`FAILURE_KINDS`) for a failed episode."""
+
+
+def classify_failure(traces: list[CallTrace], standing: tuple[bool, ...],
+                     held: tuple[bool, ...]) -> str:
+    """Name the first call that went wrong and how; "" when every goal stack holds.
+
+    ``standing``: whether each goal stack stands at the end, robot contact allowed; ``held``:
+    whether it holds by the benchmark's criterion (no robot contact). Call K ran from its
+    start to the next call's (or the end): it ``knocked-over`` an earlier stack that stood at
+    its start and not at its end; otherwise, if its own stack does not stand at its end, it
+    ``fell-off`` (formed, then lost), was ``not-stacked`` (grasped, never formed: a time-out)
+    or ``never-grasped``. All standing but not all held: the last call ``not-released``.
+    """
+    if all(held):
+        return ""
+    ends = [t.held_at_start for t in traces[1:]] + [standing]
+    for k, (trace, end) in enumerate(zip(traces, ends, strict=True)):
+        if any(trace.held_at_start[j] and not end[j] for j in range(k)):
+            return f"call {k + 1}: knocked-over"
+        if not end[k]:
+            kind = ("fell-off" if trace.stacked else
+                    "not-stacked" if trace.grasped else "never-grasped")
+            return f"call {k + 1}: {kind}"
+    return f"call {len(traces)}: not-released"
+
+
+def goal_held(env: RGBStackingEnv, program: Program, *,
+              ignore_robot: bool = False) -> tuple[bool, ...]:
+    """Whether each of the program's goal stacks holds now."""
+    return tuple(is_stacked(env.scene, StackTask(top, bottom), ignore_robot=ignore_robot)
+                 for top, bottom in program.goal)
+
+
+def run_program(env: RGBStackingEnv, policy: Teacher, program: Program, *, seed: int,
+                switch: str = "success", time_limit: int = 300) -> ProgramResult:
+    """Run ``program`` with ``policy`` as its executor; the episode lasts all calls' limits.
+
+    ``env`` must not end episodes on success and must allow ``time_limit`` steps per call.
+    """
+    budget = time_limit * len(program.calls)
+    if env.config.terminate_on_success or env.config.max_steps < budget:
+        raise ValueError(f"program episodes need RGBStackingEnv(terminate_on_success=False, "
+                         f"max_steps>={budget})")
+    cursor = ProgramCursor(program, switch, time_limit)
+    first = StackTask(*cursor.call.args)
+    obs, info = env.reset(seed=seed, options={"task": first})
+    policy.reset(first)
+    succeeded = [False] * len(program.calls)
+    traces = [CallTrace(goal_held(env, program, ignore_robot=True))]
+    steps = 0
+    for steps in range(1, budget + 1):
+        obs, _, _, _, info = env.step(act_checked(policy, obs, steps - 1))
+        task, trace = env.task, traces[cursor.index]
+        trace.grasped |= env.scene.grasped_object() == task.top
+        trace.stacked |= is_stacked(env.scene, task, ignore_robot=True)
+        succeeded[cursor.index] |= bool(info["success"])
+        finished = cursor.last and succeeded[cursor.index]
+        if finished:
+            break
+        if cursor.update(bool(info["success"])):
+            traces.append(CallTrace(goal_held(env, program, ignore_robot=True)))
+            task = env.set_task(StackTask(*cursor.call.args))
+            policy.reset(task)
+    held = goal_held(env, program)
+    failure = classify_failure(traces, goal_held(env, program, ignore_robot=True), held)
+    return ProgramResult(all(held), tuple(succeeded), steps, failure)
