@@ -9,6 +9,7 @@ import h5py
 import numpy as np
 from tqdm import tqdm
 
+from de_distill import ENV_ID
 from de_distill.datasets.features import (
     ACTION,
     DONE,
@@ -35,7 +36,7 @@ def export_hdf5(root: Path, path: Path, progress: bool = True) -> Path:
     tmp = path.with_name(path.name + ".partial")
     with h5py.File(tmp, "w") as f:
         data = f.create_group("data")
-        env_args = {"env_name": "de_distill/RGBStacking-v0", "type": "mujoco",
+        env_args = {"env_name": ENV_ID, "type": "mujoco",
                     "env_kwargs": {"sets": meta.get("sets"), "task": meta.get("task")},
                     "fps": ds.meta.fps, "de_distill": {k: v for k, v in meta.items()
                                                        if k != "episodes"}}

@@ -1,3 +1,6 @@
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -26,6 +29,18 @@ def test_gymnasium_contract():
     assert env.observation_space.contains(obs)
     assert 0.0 <= reward <= 1.0 and not terminated and not truncated
     assert {"success", "stacked", "stages", "task", "objects"} <= set(info)
+
+
+def test_importing_the_package_registers_the_environment():
+    """``import de_distill`` alone makes the id known, without loading the simulator; the
+    simulator loads on ``gym.make``, as with gym_aloha."""
+    code = ("import sys, gymnasium as gym, de_distill; "
+            "assert de_distill.ENV_ID in gym.registry and 'mujoco' not in sys.modules; "
+            "env = gym.make(de_distill.ENV_ID, render_images=False); "
+            "print(type(env.unwrapped).__name__, env.reset(seed=0)[0]['state'].shape)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.split() == ["RGBStackingEnv", "(8,)"]
 
 
 def test_episode_truncates_at_400_steps():
