@@ -19,6 +19,7 @@ from de_distill.distill.choices import (
     FINETUNE_ALGORITHMS,
     FRAME_CACHES,
     MIXED_PRECISION,
+    RELABELS,
 )
 from de_distill.sim.env import CONDITIONS
 from de_distill.sim.objects import OBJECT_SETS, check_object_set
@@ -322,6 +323,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "imitated and the in-run checks score them too")
     si.add_argument("--program-fraction", type=_fraction, default=0.5,
                     help="share of the rollouts that are programs (with --program)")
+    si.add_argument("--relabel", choices=RELABELS[1:], default="",
+                    help="scripted: the privileged route (DAgger), every visited state kept "
+                         "with the scripted expert's action; default: the executor's own "
+                         "actions in the calls that succeeded")
     si.add_argument("--dataset", type=Path, default=None,
                     help="the BC dataset kept as anchor (default: the policy's run's)")
     si.add_argument("--cache", choices=FRAME_CACHES, default="auto", help=CACHE_HELP)

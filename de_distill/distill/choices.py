@@ -12,5 +12,8 @@ CELL_WEIGHTINGS = ("uniform", "inverse-success")
 """``SelfImitationConfig.cell_weighting``."""
 CELL_SAMPLINGS = ("uniform", "failure")
 """``SelfImitationConfig.cell_sampling``."""
+RELABELS = ("", "scripted")
+"""``SelfImitationConfig.relabel``: the executor's own successful actions, or the scripted
+expert's labels of every visited state (DAgger)."""
 FRAME_CACHES = ("memory", "disk", "auto")
 """Where BC and self-imitation keep decoded frames (see ``distill.frame_cache``)."""

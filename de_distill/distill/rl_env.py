@@ -1,10 +1,12 @@
 """Environment wrappers for RL fine-tuning of the executor, and their vectorised form.
 
-Four small wrappers, composed in :func:`make_finetune_env`:
+Five small wrappers, composed in :func:`make_finetune_env`:
 
 - :class:`RandomTask` draws every episode's colour pair and object set (seeded);
 - :class:`ProgramEpisodes` turns a share of the episodes into dispatcher programs and marks
   where each executor call ends (self-imitation);
+- :class:`ExpertLabels` adds the privileged scripted expert's action for every observation
+  (self-imitation's DAgger variant);
 - :class:`PrivilegedObservation` adds ``obs["privileged"]``, the critic's task-relative state
   (the actor never sees it: asymmetric actor-critic);
 - :class:`DispatcherObservation` replaces the camera images by the dispatcher's views of the
@@ -34,6 +36,7 @@ from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import COLOURS, EXTRA_PROP
 from de_distill.sim.task import StackTask, is_stacked
+from de_distill.teachers.scripted import expert_action
 
 PRIVILEGED_NAMES: tuple[str, ...] = (
     "tcp_x", "tcp_y", "tcp_z",
@@ -177,6 +180,23 @@ class ProgramEpisodes(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
+class ExpertLabels(gym.Wrapper):
+    """Put in every info the scripted expert's action for the observation returned with it
+    (``expert_action``, for the current task): the privileged labels of DAgger."""
+
+    def _label(self, info: dict[str, Any]) -> dict[str, Any]:
+        base: RGBStackingEnv = self.env.unwrapped
+        return info | {"expert_action": expert_action(base.scene, base.task)}
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return obs, self._label(info)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated, truncated, self._label(info)
+
+
 class PrivilegedObservation(gym.Wrapper):
     """Add ``obs["privileged"]``: TCP, top and bottom object centres, stage progress, time."""
 
@@ -252,10 +272,10 @@ def make_finetune_env(pairs: Sequence[str], sets: Sequence[str], representation:
                       max_steps: int = 400,
                       cell_weights: Mapping[str, float] | None = None,
                       edge_method: str = "canny", programs: Sequence[str] | None = None,
-                      program_fraction: float = 0.0) -> gym.Env:
+                      program_fraction: float = 0.0, expert_labels: bool = False) -> gym.Env:
     """One fine-tuning environment: random task (see :class:`RandomTask`), dispatcher views,
     privileged critic state; with ``programs`` (possibly empty), :class:`ProgramEpisodes`
-    in between, each call ``max_steps`` long."""
+    in between, each call ``max_steps`` long; with ``expert_labels``, :class:`ExpertLabels`."""
     if programs is None:
         env = RGBStackingEnv(object_set=sets[0], image_size=image_size, max_steps=max_steps,
                              cameras=tuple(cameras))
@@ -266,6 +286,8 @@ def make_finetune_env(pairs: Sequence[str], sets: Sequence[str], representation:
                              max_steps=max_steps * longest, terminate_on_success=False)
         tasks = ProgramEpisodes(RandomTask(env, pairs, sets, cell_weights), programs,
                                 program_fraction, max_steps)
+    if expert_labels:
+        tasks = ExpertLabels(tasks)
     return DispatcherObservation(PrivilegedObservation(tasks), representation, backend,
                                  cameras, edge_method)
 

@@ -30,7 +30,7 @@ from de_distill.dispatcher.programs import check_program
 from de_distill.distill.batches import frame_batch
 from de_distill.distill.cell_weighting import cell_counts, failure_probabilities, success_weights
 from de_distill.distill.checkpoints import load_optimizer, load_run_executor, save_checkpoint
-from de_distill.distill.choices import CELL_SAMPLINGS, CELL_WEIGHTINGS
+from de_distill.distill.choices import CELL_SAMPLINGS, CELL_WEIGHTINGS, RELABELS
 from de_distill.distill.evaluation import evaluate_pairs, evaluate_programs, mean_success
 from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.modeling_executor import ExecutorPolicy
@@ -96,6 +96,10 @@ class SelfImitationConfig:
     program_fraction: float = 0.5
     """Share of the rollouts that are programs when ``programs`` are given (the rest are
     single pairs, which keep what the policy already does)."""
+    relabel: str = ""
+    """``""``: imitate the executor's own actions in the calls that succeeded (the hindsight
+    route: no expert); ``scripted``: the privileged route, DAgger - every frame the executor
+    visits is kept, labelled with the scripted expert's action for that state."""
     eval_episodes: int = 2
     """Episodes per pair and evaluation set after each round (``FINETUNE_SELECTION_SEED``+)."""
     eval_sets: tuple[str, ...] = ()
@@ -139,8 +143,9 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
                   cell_weights: dict[str, float] | None = None) -> dict[str, np.ndarray]:
     """Roll out ``cfg.episodes`` episodes (cells drawn uniformly, or by ``cell_weights``; a
     ``cfg.program_fraction`` share of them ``cfg.programs``); returns the frames of every
-    executor call that succeeded (``images`` uint8 (n, cameras, H, W, 3), ``state``,
-    ``action``, ``cell`` ``SET/JOB``, JOB a pair or ``PROGRAM:K``), every call's
+    executor call that succeeded (of every call, labelled by the expert, with
+    ``cfg.relabel``: ``images`` uint8 (n, cameras, H, W, 3), ``state``, ``action``, ``cell``
+    ``SET/JOB``, JOB a pair or ``PROGRAM:K``), every call's
     ``episode_cell`` and ``episode_success`` (a single pair's episode is one call), and the
     round's ``env_steps``."""
     envs = make_vector_env(cfg.num_envs, pairs=cfg.pairs, sets=cfg.sets,
@@ -149,7 +154,8 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
                            edge_method=policy.config.edge_method,
                            image_size=policy.config.image_size, max_steps=cfg.max_steps,
                            cell_weights=cell_weights, programs=cfg.programs,
-                           program_fraction=cfg.program_fraction)
+                           program_fraction=cfg.program_fraction,
+                           expert_labels=bool(cfg.relabel))
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # batch-of-two inference: the cores belong to the environments
     running: list[list[tuple]] = [[] for _ in range(cfg.num_envs)]
@@ -157,13 +163,14 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
     episodes, env_steps = 0, 0
     bar = tqdm(total=cfg.episodes, desc="rollouts", unit="ep", disable=not progress)
     try:
-        obs, _ = envs.reset(seed=seed)
+        obs, info = envs.reset(seed=seed)
         while episodes < cfg.episodes:
             action = explore(policy, torch.from_numpy(obs["views"]),
                              torch.from_numpy(obs["state"]), cfg.noise, generator)
+            label = (info["expert_action"].astype(np.float32) if cfg.relabel
+                     else action.numpy())
             for i in range(cfg.num_envs):
-                running[i].append((obs["views"][i].copy(), obs["state"][i].copy(),
-                                   action[i].numpy()))
+                running[i].append((obs["views"][i].copy(), obs["state"][i].copy(), label[i]))
             obs, _, terminated, truncated, info = envs.step(action.numpy())
             env_steps += cfg.num_envs
             done = terminated | truncated
@@ -183,7 +190,7 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
         bar.close()
         torch.set_num_threads(threads)
     won = successful_episodes([(frames, cell) for frames, cell, _ in calls],
-                              [success for *_, success in calls])
+                              [success or bool(cfg.relabel) for *_, success in calls])
     kept = [frame for frames, _ in won for frame in frames]
     cams, size = len(policy.config.cameras), policy.config.image_size
     arrays = {
@@ -234,6 +241,12 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
         raise ValueError(f"--noise {cfg.noise} is negative; give a standard deviation >= 0")
     for name in cfg.programs:
         check_program(name)
+    if cfg.relabel not in RELABELS:
+        raise ValueError(f"unknown --relabel {cfg.relabel!r}; choose from scripted (or leave "
+                         "it out: the executor's own successful actions)")
+    if cfg.relabel and cfg.cell_weighting != "uniform":
+        raise ValueError("--relabel scripted keeps failed calls too: use --cell-weighting "
+                         "uniform")
     if cfg.cell_weighting not in CELL_WEIGHTINGS:
         raise ValueError(f"unknown --cell-weighting {cfg.cell_weighting!r}; choose from "
                          f"{', '.join(CELL_WEIGHTINGS)}")

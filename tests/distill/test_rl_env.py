@@ -4,6 +4,7 @@ import pytest
 from de_distill.distill.rl_env import ProgramEpisodes, RandomTask, make_finetune_env
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.sim.objects import COLOURS
+from de_distill.teachers.scripted import expert_action
 from tests.sim.helpers import park_hand, place
 
 OPEN = np.array([0.0, 0.0, 0.0, 0.0, -1.0], dtype=np.float32)
@@ -103,4 +104,18 @@ def test_the_views_follow_the_programs_calls():
     for channel, name in enumerate((base.task.top, base.task.bottom)):
         np.testing.assert_array_equal(obs["views"][0, ..., channel] > 0,
                                       labels == COLOURS.index(name) + 1)
+    env.close()
+
+
+def test_expert_labels_are_the_scripted_experts_actions_for_the_observation_returned():
+    env = make_finetune_env(pairs=("green-on-red",), sets=("cubes",), representation="mask",
+                            backend="sim", cameras=("front_left",), max_steps=30,
+                            programs=(), expert_labels=True)
+    _, info = env.reset(seed=0)
+    base = env.unwrapped
+    np.testing.assert_array_equal(info["expert_action"], expert_action(base.scene, base.task))
+    for _ in range(3):
+        _, _, _, _, info = env.step(info["expert_action"])
+    np.testing.assert_array_equal(info["expert_action"], expert_action(base.scene, base.task))
+    assert info["expert_action"][:3].any()  # the expert is on its way to the green object
     env.close()

@@ -240,3 +240,18 @@ def test_bad_program_flags_exit_2_in_one_line(anchor, tmp_path, capsys, argv, me
     err = capsys.readouterr().err.strip().splitlines()
     assert exc.value.code == 2 and len(err) == 1 and message in err[0]
     assert not (tmp_path / "x").exists()
+
+
+def test_relabelling_keeps_every_visited_frame_with_the_experts_action(anchor, tmp_path):
+    """DAgger: the untrained policy fails every call, yet each frame it saw is kept, labelled
+    by the scripted expert, whose velocities are mostly exactly 0 (turning, waiting) or +-1
+    (saturated), never so the untrained policy's Gaussian ones."""
+    run = self_imitate(_cfg(anchor, tmp_path / "run", relabel="scripted", steps=2),
+                       progress=False)
+    with np.load(run / "rounds" / "round_0.npz") as kept:
+        assert not kept["episode_success"].any()
+        assert len(kept["images"]) == len(kept["action"]) == int(kept["env_steps"]) == 60
+        assert np.isin(kept["action"][:, :4], [-1.0, 0.0, 1.0]).mean() > 0.5
+    with pytest.raises(ValueError, match="cell-weighting uniform"):
+        self_imitate(_cfg(anchor, tmp_path / "x", relabel="scripted",
+                          cell_weighting="inverse-success"), progress=False)
