@@ -21,10 +21,10 @@ test: $(VENV)/.installed
 	@echo "cpu: $$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs);" \
 	  "flags: $$(grep -owE 'avx2|avx512f|amx_bf16' /proc/cpuinfo | sort -u | xargs)"
 	$(PY) -m pytest -q --durations=15 tests
-	$(VENV)/bin/ruff check de_distill tests bench docs
+	$(VENV)/bin/ruff check de_distill tests bench docs plugins
 
 lint: $(VENV)/.installed
-	$(VENV)/bin/ruff check de_distill tests bench docs
+	$(VENV)/bin/ruff check de_distill tests bench docs plugins
 
 install: $(VENV)/.installed
 
@@ -32,11 +32,13 @@ system-packages:
 	@if ! dpkg -s $(SYSTEM_PACKAGES) >/dev/null 2>&1; then \
 	  $(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq $(SYSTEM_PACKAGES); fi
 
-$(VENV)/.installed: pyproject.toml | system-packages
+$(VENV)/.installed: pyproject.toml plugins/lerobot_env_rgb_stacking/pyproject.toml | system-packages
 	@test -n "$(PYTHON312)" || { echo "error: Python 3.12 not found; install it (pyenv install 3.12.1) or pass PYTHON312=/path/to/python3.12"; exit 2; }
 	test -x $(PY) || $(PYTHON312) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[dev]"
+	# LeRobot imports plug-ins by distribution name (lerobot_env_*): --env.type=rgb_stacking.
+	$(PY) -m pip install -q --no-deps -e plugins/lerobot_env_rgb_stacking
 	# Official RGB-object meshes only: --no-deps keeps its mujoco/dm_control pins out of the resolve.
 	$(PY) -m pip install -q --no-deps dm-robotics-manipulation==0.10.0
 	touch $@
