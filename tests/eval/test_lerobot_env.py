@@ -59,7 +59,8 @@ def test_success_is_the_benchmarks_criterion_as_a_python_bool():
 
 
 def test_dispatcher_views_as_observations():
-    """``representation=mask+edge``: the pixels are the dispatcher's views of the task."""
+    """``representation=mask+edge``: the pixels are the dispatcher's views of the task; the
+    state is the simulator's, from the same seed's initial state."""
     env = LeRobotStackingEnv(task="green-on-red", representation="mask+edge", backend="sim",
                              cameras=("front_left",))
     obs, _ = env.reset(seed=3)
@@ -69,6 +70,7 @@ def test_dispatcher_views_as_observations():
     dispatcher.set_task("stack green on red")
     views = dispatcher.views({"front_left": raw["front_left"]}, raw["physics"])
     np.testing.assert_array_equal(obs["pixels"]["front_left"], views["front_left"])
+    np.testing.assert_array_equal(obs["agent_pos"], raw["state"])
     assert obs["pixels"]["front_left"][..., 2].any()  # the edge channel
 
 
