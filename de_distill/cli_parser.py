@@ -323,6 +323,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "imitated and the in-run checks score them too")
     si.add_argument("--program-fraction", type=_fraction, default=0.5,
                     help="share of the rollouts that are programs (with --program)")
+    si.add_argument("--switch-starts", type=_fraction, default=0.0,
+                    help="share of the program rollouts that start at a later call, the "
+                         "earlier calls' stacks built into the initial state")
     si.add_argument("--relabel", choices=RELABELS[1:], default="",
                     help="scripted: the privileged route (DAgger), every visited state kept "
                          "with the scripted expert's action; default: the executor's own "

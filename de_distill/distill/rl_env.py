@@ -112,7 +112,10 @@ class ProgramEpisodes(gym.Wrapper):
     task then moves to the next call, as it does after ``call_steps`` steps; the episode
     terminates on the last call's success and is truncated when that call's time runs out.
     The wrapped environment must not end episodes itself (``terminate_on_success=False``,
-    ``max_steps`` >= ``call_steps`` x the longest program's calls).
+    ``max_steps`` >= ``call_steps`` x the longest program's calls). A ``switch_starts``
+    share of the programs starts at a later call's switch point: the earlier calls' stacks
+    built into the initial state (``RGBStackingEnv``'s ``stacked`` option), the hand where
+    the seed put it.
 
     Every info names the ``job`` (:func:`call_job`) the next observation serves, and
     ``call_end``: 1 if a call succeeded with this step, 0 if one ran out of time, -1 if none
@@ -120,15 +123,18 @@ class ProgramEpisodes(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env, programs: Sequence[str], fraction: float,
-                 call_steps: int, base_condition: str = "none") -> None:
+                 call_steps: int, base_condition: str = "none",
+                 switch_starts: float = 0.0) -> None:
         super().__init__(env)
         base: RGBStackingEnv = env.unwrapped
         longest = max(map(program_calls, programs), default=1)
         if base.config.terminate_on_success or base.config.max_steps < call_steps * longest:
             raise ValueError(f"ProgramEpisodes needs RGBStackingEnv(terminate_on_success=False,"
                              f" max_steps>={call_steps * longest})")
-        if not 0.0 <= fraction <= 1.0:
-            raise ValueError(f"program fraction {fraction} must be in [0, 1]")
+        if not (0.0 <= fraction <= 1.0 and 0.0 <= switch_starts <= 1.0):
+            raise ValueError(f"program fraction {fraction} and switch starts {switch_starts} "
+                             "must be in [0, 1]")
+        self.switch_starts = switch_starts
         self.programs, self.fraction, self.call_steps = tuple(programs), fraction, call_steps
         self.base_condition = base_condition
         self._rng = np.random.default_rng()
@@ -144,10 +150,13 @@ class ProgramEpisodes(gym.Wrapper):
         if seed is not None:
             self._rng = np.random.default_rng([seed, 1])
         options = dict(options or {})
-        program = None
+        program, start = None, 0
         if self.programs and self._rng.random() < self.fraction:
             program = self._draw(self.programs[self._rng.integers(len(self.programs))])
-            options["task"] = StackTask(*program.calls[0].args)
+            if self._rng.random() < self.switch_starts:
+                start = int(self._rng.integers(1, len(program.calls)))
+                options["stacked"] = [call.args for call in program.calls[:start]]
+            options["task"] = StackTask(*program.calls[start].args)
             options["condition"] = ("four-objects" if program.objects == 4
                                     else self.base_condition)
         elif self.programs:
@@ -158,7 +167,8 @@ class ProgramEpisodes(gym.Wrapper):
             task = base.task
             program = Program(task.name, (ExecutorCall("stack", (task.top, task.bottom)),))
         self._cursor = ProgramCursor(program, "success", self.call_steps)
-        return obs, info | {"job": call_job(program, 0), "call_end": -1, "ended_job": ""}
+        self._cursor.index = start
+        return obs, info | {"job": call_job(program, start), "call_end": -1, "ended_job": ""}
 
     def step(self, action):
         obs, reward, _, _, info = self.env.step(action)
@@ -272,7 +282,8 @@ def make_finetune_env(pairs: Sequence[str], sets: Sequence[str], representation:
                       max_steps: int = 400,
                       cell_weights: Mapping[str, float] | None = None,
                       edge_method: str = "canny", programs: Sequence[str] | None = None,
-                      program_fraction: float = 0.0, expert_labels: bool = False) -> gym.Env:
+                      program_fraction: float = 0.0, expert_labels: bool = False,
+                      switch_starts: float = 0.0) -> gym.Env:
     """One fine-tuning environment: random task (see :class:`RandomTask`), dispatcher views,
     privileged critic state; with ``programs`` (possibly empty), :class:`ProgramEpisodes`
     in between, each call ``max_steps`` long; with ``expert_labels``, :class:`ExpertLabels`."""
@@ -285,7 +296,7 @@ def make_finetune_env(pairs: Sequence[str], sets: Sequence[str], representation:
         env = RGBStackingEnv(object_set=sets[0], image_size=image_size, cameras=tuple(cameras),
                              max_steps=max_steps * longest, terminate_on_success=False)
         tasks = ProgramEpisodes(RandomTask(env, pairs, sets, cell_weights), programs,
-                                program_fraction, max_steps)
+                                program_fraction, max_steps, switch_starts=switch_starts)
     if expert_labels:
         tasks = ExpertLabels(tasks)
     return DispatcherObservation(PrivilegedObservation(tasks), representation, backend,

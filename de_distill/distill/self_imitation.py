@@ -96,6 +96,10 @@ class SelfImitationConfig:
     program_fraction: float = 0.5
     """Share of the rollouts that are programs when ``programs`` are given (the rest are
     single pairs, which keep what the policy already does)."""
+    switch_starts: float = 0.0
+    """Share of the program rollouts that start at a later call's switch point, the earlier
+    calls' stacks built into the initial state and the hand where the seed put it (the
+    situations programs reach, met more often than the executor reaches them itself)."""
     relabel: str = ""
     """``""``: imitate the executor's own actions in the calls that succeeded (the hindsight
     route: no expert); ``scripted``: the privileged route, DAgger - every frame the executor
@@ -155,7 +159,7 @@ def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
                            image_size=policy.config.image_size, max_steps=cfg.max_steps,
                            cell_weights=cell_weights, programs=cfg.programs,
                            program_fraction=cfg.program_fraction,
-                           expert_labels=bool(cfg.relabel))
+                           expert_labels=bool(cfg.relabel), switch_starts=cfg.switch_starts)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # batch-of-two inference: the cores belong to the environments
     running: list[list[tuple]] = [[] for _ in range(cfg.num_envs)]

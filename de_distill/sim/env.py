@@ -94,7 +94,8 @@ class RGBStackingEnv(gym.Env):
     """Stack TOP on BOTTOM with a Cartesian parallel-jaw gripper, 5-D action in [-1, 1].
 
     Reset options: ``task`` (``"stack red on blue"``, ``"green-on-red"`` or a pair),
-    ``object_set`` and ``condition`` (overrides for this and later episodes).
+    ``object_set`` and ``condition`` (overrides for this and later episodes), ``stacked``
+    (``[(top, bottom), ...]``: stacks built into this episode's initial state, in order).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -185,13 +186,28 @@ class RGBStackingEnv(gym.Env):
             m.geom_rgba[scene.object_geom[name]] = RGBA["yellow"] if recolor else prop_rgba(name)
         d.ctrl[:] = 0.0
         mujoco.mj_forward(m, d)
-        # Let the props settle, with the gripper held in place.
+        self._settle(scene)
+
+    def _settle(self, scene: Scene) -> None:
+        """Let the props come to rest, the gripper held in place."""
+        m, d = scene.model, scene.data
+        mujoco.mj_forward(m, d)
         chunk = 20
         for _ in range(int(self.config.settle_time / m.opt.timestep) // chunk):
             mujoco.mj_step(m, d, nstep=chunk)
             if max(scene.object_speed(n) for n in scene.object_names) < 1e-2:
                 break
         mujoco.mj_forward(m, d)
+
+    def _build_stack(self, scene: Scene, stack: StackTask) -> None:
+        """Put ``stack.top``, in the pose it rests in, centred on ``stack.bottom``; settle."""
+        top, bottom = scene.object_vertices(stack.top), scene.object_vertices(stack.bottom)
+        xyz = scene.object_pos(stack.top)
+        xyz[:2] = bottom[:, :2].mean(0) + xyz[:2] - top[:, :2].mean(0)
+        xyz[2] += bottom[:, 2].max() - top[:, 2].min() + 0.002
+        adr = scene.object_qpos[stack.top]
+        scene.set_object_pose(stack.top, xyz, scene.data.qpos[adr + 3: adr + 7].copy())
+        self._settle(scene)
 
     # --- gym API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -201,15 +217,19 @@ class RGBStackingEnv(gym.Env):
             self.config.object_set = check_object_set(options.pop("object_set"))
         if "condition" in options:
             self.config.condition = check_condition(options.pop("condition"))
+        stacks = [StackTask.parse(tuple(pair)) for pair in options.pop("stacked", ())]
         if "task" in options:
             task = StackTask.parse(options.pop("task"))
             self._check_task_objects(task, self._scene_props(task))
             self.task = task
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; use task, object_set, "
-                             "condition")
+                             "condition, stacked")
         scene = self._ensure_scene(self._layout(self.np_random))
         self._sample_initial_state(scene, self.np_random)
+        for stack in stacks:
+            self._check_task_objects(stack, scene.object_names)
+            self._build_stack(scene, stack)
         self._steps = 0
         self._held = 0
         return self._observation(), self._info(stacked=False)

@@ -4,6 +4,7 @@ import pytest
 from de_distill.distill.rl_env import ProgramEpisodes, RandomTask, make_finetune_env
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.sim.objects import COLOURS
+from de_distill.sim.task import is_stacked
 from de_distill.teachers.scripted import expert_action
 from tests.sim.helpers import park_hand, place
 
@@ -119,3 +120,19 @@ def test_expert_labels_are_the_scripted_experts_actions_for_the_observation_retu
     np.testing.assert_array_equal(info["expert_action"], expert_action(base.scene, base.task))
     assert info["expert_action"][:3].any()  # the expert is on its way to the green object
     env.close()
+
+
+def test_switch_starts_begin_at_a_later_call_with_the_earlier_stacks_built():
+    base = RGBStackingEnv(render_images=False, terminate_on_success=False, max_steps=120)
+    env = ProgramEpisodes(RandomTask(base, ("green-on-red",), ("cubes",)), ("four-stack",),
+                          1.0, 40, switch_starts=1.0)
+    starts = set()
+    for seed in range(6):
+        _, info = env.reset(seed=seed)
+        program, k = env._cursor.program, env._cursor.index
+        starts.add(k)
+        assert info["job"] == f"four-stack:{k + 1}" and k >= 1
+        assert base.task == StackTask(*program.calls[k].args)
+        assert all(is_stacked(base.scene, StackTask(*call.args), ignore_robot=True)
+                   for call in program.calls[:k])
+    assert starts == {1, 2}

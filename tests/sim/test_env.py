@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 from de_distill.sim import ENV_ID, RGBStackingEnv
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.objects import RGBA, TEST_TRIPLETS
+from de_distill.sim.task import StackTask, is_stacked
 from tests.sim.helpers import park_hand, place, settle, stacked_cubes
 
 
@@ -292,3 +293,19 @@ def test_one_pass_rendering_matches_mujoco_renderer():
             labels[geom == scene.object_geom[name]] = k
         assert (labels != ours_seg[cam]).sum() <= 3
     reference.close()
+
+
+def test_stacks_built_into_the_initial_state():
+    """``stacked``: a program's switch point as an episode's start; same seed, same scene
+    otherwise; a colour not in the scene is refused."""
+    env = RGBStackingEnv(object_set="cubes", render_images=False)
+    plain, _ = env.reset(seed=4)
+    plain_green = env.scene.object_pos("green")
+    env.reset(seed=4, options={"task": "green-on-red", "stacked": [("red", "blue")]})
+    assert is_stacked(env.scene, StackTask("red", "blue"))
+    assert not is_stacked(env.scene, StackTask("green", "red"))
+    np.testing.assert_allclose(env.scene.object_pos("green"), plain_green, atol=2e-3)
+    env.reset(seed=4, options={"stacked": [("red", "blue"), ("green", "red")]})
+    assert is_stacked(env.scene, StackTask("green", "red"))
+    with pytest.raises(ValueError, match="magenta.*four-objects"):
+        env.reset(seed=4, options={"stacked": [("magenta", "red")]})
