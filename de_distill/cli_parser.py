@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import re
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import NoReturn
 
@@ -27,14 +28,20 @@ from de_distill.sim.seeds import EVAL_SEED
 from de_distill.sim.task import ALL_PAIRS, StackTask
 
 
-def _sets(value: str) -> tuple[str, ...]:
-    names = tuple(s.strip() for s in value.split(",") if s.strip())
+def _checked_list(value: str, check: Callable[[str], str], what: str,
+                  choices: Iterable[str]) -> tuple[str, ...]:
+    """A comma-separated list of names, each passed through ``check``."""
+    names = tuple(n.strip() for n in value.split(",") if n.strip())
     if not names:
-        raise argparse.ArgumentTypeError(f"empty set list; choose from {', '.join(OBJECT_SETS)}")
+        raise argparse.ArgumentTypeError(f"empty {what} list; choose from {', '.join(choices)}")
     try:
-        return tuple(check_object_set(s) for s in names)
+        return tuple(check(n) for n in names)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _sets(value: str) -> tuple[str, ...]:
+    return _checked_list(value, check_object_set, "set", OBJECT_SETS)
 
 
 def _pairs(value: str) -> tuple[str, ...]:
@@ -50,13 +57,7 @@ def _pairs(value: str) -> tuple[str, ...]:
 
 
 def _programs(value: str) -> tuple[str, ...]:
-    names = tuple(p.strip() for p in value.split(",") if p.strip())
-    if not names:
-        raise argparse.ArgumentTypeError(f"empty program list; choose from {', '.join(PROGRAMS)}")
-    try:
-        return tuple(check_program(p) for p in names)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+    return _checked_list(value, check_program, "program", PROGRAMS)
 
 
 def _fraction(value: str) -> float:
