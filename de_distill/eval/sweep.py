@@ -179,7 +179,7 @@ def make_env(cfg: SweepConfig, object_set: str, render_images: bool = True) -> R
         return RGBStackingEnv(object_set=object_set, condition=condition,
                               render_images=render_images, terminate_on_success=False,
                               max_steps=PROGRAM_STEPS * len(program.calls))
-    return RGBStackingEnv(object_set=object_set, condition=condition,
+    return RGBStackingEnv(object_set=object_set, condition=cfg.condition,
                           render_images=render_images)
 
 
