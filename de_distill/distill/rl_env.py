@@ -134,9 +134,8 @@ class ProgramEpisodes(gym.Wrapper):
         if not (0.0 <= fraction <= 1.0 and 0.0 <= switch_starts <= 1.0):
             raise ValueError(f"program fraction {fraction} and switch starts {switch_starts} "
                              "must be in [0, 1]")
-        self.switch_starts = switch_starts
         self.programs, self.fraction, self.call_steps = tuple(programs), fraction, call_steps
-        self.base_condition = base_condition
+        self.base_condition, self.switch_starts = base_condition, switch_starts
         self._rng = np.random.default_rng()
         self._cursor: ProgramCursor | None = None
 
