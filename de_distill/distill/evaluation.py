@@ -12,7 +12,7 @@ from de_distill.distill.policy_teacher import StudentTeacher
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.seeds import FINETUNE_SELECTION_SEED, SELECTION_SEED
 from de_distill.sim.task import StackTask
-from de_distill.teachers.program_rollout import run_program
+from de_distill.teachers.program_rollout import make_program_env, run_program
 from de_distill.teachers.rollout import run_episode
 
 
@@ -54,9 +54,7 @@ def evaluate_programs(policy: ExecutorPolicy, programs: tuple[str, ...], sets: t
         program = make_program(name, PROGRAM_OBJECTS[name])
         rates[name] = {}
         for object_set in sets:
-            env = RGBStackingEnv(object_set=object_set, terminate_on_success=False,
-                                 condition="four-objects" if program.objects == 4 else "none",
-                                 max_steps=call_steps * len(program.calls))
+            env = make_program_env(program, object_set, call_steps)
             student = StudentTeacher(policy)
             student.bind(env)
             wins = sum(run_program(env, student, program, seed=seed + i, switch="success",

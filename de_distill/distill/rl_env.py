@@ -36,6 +36,7 @@ from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import COLOURS, EXTRA_PROP
 from de_distill.sim.task import StackTask, is_stacked
+from de_distill.teachers.program_rollout import program_condition
 from de_distill.teachers.scripted import expert_action
 
 PRIVILEGED_NAMES: tuple[str, ...] = (
@@ -156,8 +157,7 @@ class ProgramEpisodes(gym.Wrapper):
                 start = int(self._rng.integers(1, len(program.calls)))
                 options["stacked"] = [call.args for call in program.calls[:start]]
             options["task"] = StackTask(*program.calls[start].args)
-            options["condition"] = ("four-objects" if program.objects == 4
-                                    else self.base_condition)
+            options["condition"] = program_condition(program, self.base_condition)
         elif self.programs:
             options["condition"] = self.base_condition
         obs, info = self.env.reset(seed=seed, options=options)

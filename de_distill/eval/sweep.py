@@ -33,7 +33,7 @@ from de_distill.sim.objects import check_object_set
 from de_distill.sim.seeds import EVAL_SEED
 from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
-from de_distill.teachers.program_rollout import run_program
+from de_distill.teachers.program_rollout import make_program_env, run_program
 from de_distill.teachers.rollout import run_episode
 
 PROGRAM_STEPS = 300
@@ -175,10 +175,8 @@ def make_env(cfg: SweepConfig, object_set: str, render_images: bool = True) -> R
     """The environment of a cell (privileged policies need no images)."""
     program = cell_program(cfg)
     if program is not None:
-        condition = "four-objects" if program.objects == 4 else cfg.condition
-        return RGBStackingEnv(object_set=object_set, condition=condition,
-                              render_images=render_images, terminate_on_success=False,
-                              max_steps=PROGRAM_STEPS * len(program.calls))
+        return make_program_env(program, object_set, PROGRAM_STEPS, condition=cfg.condition,
+                                render_images=render_images)
     return RGBStackingEnv(object_set=object_set, condition=cfg.condition,
                           render_images=render_images)
 

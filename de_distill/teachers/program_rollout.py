@@ -66,6 +66,19 @@ def classify_failure(traces: list[CallTrace], standing: tuple[bool, ...],
     return f"call {len(traces)}: not-released"
 
 
+def program_condition(program: Program, condition: str = "none") -> str:
+    """The scene condition ``program`` runs in: four objects need ``four-objects``."""
+    return "four-objects" if program.objects == 4 else condition
+
+
+def make_program_env(program: Program, object_set: str, call_steps: int, *,
+                     condition: str = "none", render_images: bool = True) -> RGBStackingEnv:
+    """An environment :func:`run_program` can run ``program`` in, ``call_steps`` a call."""
+    return RGBStackingEnv(object_set=object_set, condition=program_condition(program, condition),
+                          render_images=render_images, terminate_on_success=False,
+                          max_steps=call_steps * len(program.calls))
+
+
 def goal_held(env: RGBStackingEnv, program: Program, *,
               ignore_robot: bool = False) -> tuple[bool, ...]:
     """Whether each of the program's goal stacks holds now."""
