@@ -2,6 +2,7 @@
 
     python bench/hindsight_transfer.py [--episodes 400] [--steps 6000] [--dagger-rounds 3]
         [--dagger-episodes 40] [--monolithic-steps 3000] [--eval-episodes 10]
+        [--edges canny|silhouette]
 
 Teacher = the pretrained monolithic policy. Collect its successful red-on-blue episodes on
 cubes, sets 1-5 and random training objects; render mask+edge; behaviour-clone the D/E
@@ -24,6 +25,7 @@ from pathlib import Path
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.recording import is_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
+from de_distill.dispatcher.filters import EDGE_METHODS
 from de_distill.distill.bc import TrainConfig, train
 from de_distill.eval.report import comparison_plot, heatmaps, markdown_table, write_results
 from de_distill.eval.sweep import SweepConfig, run_sweep
@@ -42,12 +44,15 @@ def main() -> None:
     parser.add_argument("--dagger-episodes", type=int, default=40,
                         help="student episodes per DAgger round")
     parser.add_argument("--monolithic-steps", type=int, default=3000,
-                        help="monolithic student BC steps (the baseline; fewer to fit the budget)")
+                        help="monolithic student BC steps (the baseline; fewer to fit the "
+                        "budget; 0: no monolithic student)")
     parser.add_argument("--train-eval-episodes", type=int, default=4,
                         help="episodes per set of the two in-training evaluations")
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--sets", default=",".join(SETS))
     parser.add_argument("--work", default="outputs/hindsight_transfer")
+    parser.add_argument("--edges", default=RenderConfig.edges, choices=EDGE_METHODS,
+                        help="edge channel of the executor's views")
     args = parser.parse_args()
     sets = tuple(args.sets.split(","))
     work = Path(args.work)
@@ -59,17 +64,19 @@ def main() -> None:
                               resume=True))
     views = work / "teacher_views"
     if not is_dataset(views):
-        render_dataset(RenderConfig(input=str(episodes), out=str(views)))
+        render_dataset(RenderConfig(input=str(episodes), out=str(views), edges=args.edges))
     students = {}
     steps = {"executor": args.steps, "monolithic": args.monolithic_steps}
     for arch, data in (("executor", views), ("monolithic", episodes)):
+        if not steps[arch]:
+            continue
         run = work / arch
         train(TrainConfig(dataset=str(data), out=str(run), arch=arch, steps=steps[arch],
                           eval_every=max(steps[arch] // 2, 1),
                           eval_episodes=args.train_eval_episodes,
                           resume=(run / "last").exists()))
         students[arch] = f"checkpoint:{run / 'best'}"
-    policies = [args.teacher, students["executor"], students["monolithic"]]
+    policies = [args.teacher, *students.values()]
     de = students["executor"]
     if args.dagger_rounds:
         run = work / "executor_dagger"
