@@ -32,13 +32,16 @@ system-packages:
 	@if ! dpkg -s $(SYSTEM_PACKAGES) >/dev/null 2>&1; then \
 	  $(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq $(SYSTEM_PACKAGES); fi
 
-$(VENV)/.installed: pyproject.toml plugins/lerobot_env_rgb_stacking/pyproject.toml | system-packages
+PLUGINS := plugins/lerobot_env_rgb_stacking plugins/lerobot_policy_de_distill
+
+$(VENV)/.installed: pyproject.toml $(PLUGINS:%=%/pyproject.toml) | system-packages
 	@test -n "$(PYTHON312)" || { echo "error: Python 3.12 not found; install it (pyenv install 3.12.1) or pass PYTHON312=/path/to/python3.12"; exit 2; }
 	test -x $(PY) || $(PYTHON312) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[dev]"
-	# LeRobot imports plug-ins by distribution name (lerobot_env_*): --env.type=rgb_stacking.
-	$(PY) -m pip install -q --no-deps -e plugins/lerobot_env_rgb_stacking
+	# LeRobot imports plug-ins by distribution name (lerobot_env_*, lerobot_policy_*):
+	# --env.type=rgb_stacking, --policy.type=de_executor / de_monolithic.
+	$(PY) -m pip install -q --no-deps $(PLUGINS:%=-e %)
 	# Official RGB-object meshes only: --no-deps keeps its mujoco/dm_control pins out of the resolve.
 	$(PY) -m pip install -q --no-deps dm-robotics-manipulation==0.10.0
 	touch $@

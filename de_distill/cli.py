@@ -102,10 +102,17 @@ def _evaluate(args: argparse.Namespace) -> str:
             f"{time.time() - start:.0f} s; results in {out})\n{markdown_table(results)}")
 
 
+def _migrate(args: argparse.Namespace) -> str:
+    from de_distill.distill.checkpoints import migrate_checkpoint
+
+    return "\n".join(f"processors written: {migrate_checkpoint(path)}"
+                     for path in args.checkpoints)
+
+
 COMMANDS: dict[str, Callable[[argparse.Namespace], str]] = {
     "demo": _demo, "collect": _collect, "render": _render, "train": _train,
     "finetune": _finetune, "publish": _publish, "export": _export, "import": _import,
-    "eval": _evaluate}
+    "migrate": _migrate, "eval": _evaluate}
 """What each command runs; each returns the lines it prints."""
 
 

@@ -141,6 +141,7 @@ EXAMPLES = {
     "import": "de-distill import teacher.hdf5 --out data/teacher_again",
     "train": "de-distill train --dataset data/views --arch executor --steps 3000 --out runs/de",
     "finetune": "de-distill finetune --policy runs/de/best --out runs/de_rl",
+    "migrate": "de-distill migrate runs/de/best runs/de/last",
 }
 """One example line per command, shown at the end of its --help."""
 
@@ -250,6 +251,10 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("dataset", type=Path, help="dataset directory")
     ex.add_argument("--format", choices=("hdf5",), default="hdf5", help="file format")
     ex.add_argument("--out", type=Path, required=True, help="output .hdf5 file")
+
+    mi = add_command("migrate", help="add LeRobot processors to checkpoints saved without "
+                     "them (then lerobot-eval --policy.path runs them)")
+    mi.add_argument("checkpoints", type=Path, nargs="+", help="checkpoint directories")
 
     im = add_command("import", help="read a robomimic-style HDF5 file into a LeRobot dataset")
     im.add_argument("file", type=Path, help="HDF5 file")

@@ -19,9 +19,11 @@ __all__ = ["ARCHITECTURES", "register_policy_types", *_CLASSES]
 
 def register_policy_types() -> None:
     """Import the config classes, which registers ``de_executor`` and ``de_monolithic`` with
-    LeRobot's ``PreTrainedConfig``: call before reading a checkpoint's config.json."""
+    LeRobot's ``PreTrainedConfig``, and the dispatcher's processor step: call before reading a
+    checkpoint's config.json or processors."""
     for arch in _ARCHITECTURE_CLASSES.values():
         __getattr__(arch[0])
+    importlib.import_module("de_distill.dispatcher.lerobot_step")  # their pre-processor's step
 
 
 def __getattr__(name: str):

@@ -35,6 +35,7 @@ from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 from de_distill.distill.precision import autocast_bf16
+from de_distill.distill.views_settings import views_settings
 from de_distill.locking import writes_output
 from de_distill.resume import report_run_complete
 from de_distill.sim.arena import CAMERA_NAMES
@@ -122,7 +123,7 @@ def _initial_policy(path: Path, expected: ExecutorConfig) -> ExecutorPolicy:
                          f"{sees(expected)}; pick a checkpoint trained on such data")
     # what the new data says: its task, the segmentation backend it was rendered with
     got.trained_task, got.backend = expected.trained_task, expected.backend
-    got.optimizer_lr = expected.optimizer_lr
+    got.optimizer_lr, got.train_shift = expected.optimizer_lr, expected.train_shift
     return policy
 
 
@@ -145,23 +146,17 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
     dataset = open_dataset(cfg.dataset)
     meta = read_metadata(Path(cfg.dataset))
+    settings = views_settings(cfg.dataset, cfg.arch, f"--arch {cfg.arch}")
+    if cfg.backend:
+        settings["backend"] = cfg.backend
     source = meta.get("source") or meta
-    task = StackTask.parse(source.get("task", "stack red on blue"))
-    representation = meta.get("representation", "rgb")
-    if (cfg.arch == "executor") == (representation == "rgb"):
-        needs = "dispatcher views (de-distill render)" if cfg.arch == "executor" else "raw RGB"
-        raise ValueError(f"--arch {cfg.arch} needs {needs}; {cfg.dataset} holds "
-                         f"{representation!r} images")
+    task = StackTask.parse(settings["trained_task"])
     sets = cfg.eval_sets or tuple(source.get("sets", ("cubes",)))
     config_cls, policy_cls = ARCHITECTURES[cfg.arch]
     cameras = tuple(c for c in CAMERA_NAMES if camera_key(c) in dataset.meta.features)
     size = int(dataset.meta.features[camera_key(cameras[0])]["shape"][0])
     policy_cfg = config_cls(cameras=cameras, image_size=size, channels=tuple(cfg.channels),
-                            trained_task=task.text, optimizer_lr=cfg.lr,
-                            **({"representation": representation,
-                                "backend": cfg.backend or meta.get("backend", "sim"),
-                                "edge_method": meta.get("edges", "canny")}
-                               if cfg.arch == "executor" else {}))
+                            optimizer_lr=cfg.lr, train_shift=cfg.shift, **settings)
     torch.manual_seed(cfg.seed)
     if cfg.init_from:
         policy = _initial_policy(PRETRAINED_DIR if cfg.init_from == "pretrained"
@@ -201,6 +196,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                              progress=progress and is_main)
     tb = SummaryWriter(run / "tb") if is_main else None
     gen = torch.Generator().manual_seed(cfg.seed + step + 7919 * rank)
+    policy.seed_augmentation(cfg.seed + step + 7919 * rank + 1)
     bar = tqdm(total=total_steps, initial=step, desc=f"train {cfg.arch}", unit="step",
                disable=not progress or not is_main)
     start, first_step = time.time(), step
@@ -254,8 +250,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             dagger_done += 1
             policy.train()
         idx = torch.randint(0, len(cache), (cfg.batch_size,), generator=gen)
-        batch = {k: v.to(accelerator.device)
-                 for k, v in frame_batch(cache, idx, cameras, cfg.shift, gen).items()}
+        batch = {k: v.to(accelerator.device) for k, v in frame_batch(cache, idx, cameras).items()}
         # autocast here, not Accelerator(mixed_precision=...): Accelerate's state is
         # process-wide and refuses a second run in the same process with another precision
         with torch.autocast(accelerator.device.type, dtype=torch.bfloat16, enabled=bf16):

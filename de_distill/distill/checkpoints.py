@@ -12,6 +12,7 @@ from safetensors.torch import load_file, save_file
 
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.policy_teacher import load_policy
+from de_distill.distill.processor_executor import make_de_executor_pre_post_processors
 
 
 def save_checkpoint(path: Path, policy: ExecutorPolicy, optimizer=None,
@@ -19,12 +20,14 @@ def save_checkpoint(path: Path, policy: ExecutorPolicy, optimizer=None,
                     extra: dict[str, torch.Tensor] | None = None) -> None:
     """Write a checkpoint directory atomically (beside it, then rename).
 
-    The policy in LeRobot's format; with ``optimizer``, its state (safetensors) and ``state``
-    (JSON) for resuming; ``extra`` tensors (e.g. an RL critic) in ``extra.safetensors``.
+    The policy in LeRobot's format, its processors included (``lerobot-eval --policy.path``
+    runs it); with ``optimizer``, its state (safetensors) and ``state`` (JSON) for resuming;
+    ``extra`` tensors (e.g. an RL critic) in ``extra.safetensors``.
     """
     tmp = path.with_name(path.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     policy.save_pretrained(tmp)
+    write_processors(tmp, policy.config)
     if extra:
         save_file({k: v.detach().contiguous() for k, v in extra.items()},
                   tmp / "extra.safetensors")
@@ -41,6 +44,29 @@ def save_checkpoint(path: Path, policy: ExecutorPolicy, optimizer=None,
         path.replace(old)
     tmp.replace(path)
     shutil.rmtree(old, ignore_errors=True)
+
+
+def write_processors(path: Path, config) -> None:
+    """Write the policy's LeRobot pre- and post-processor (``policy_preprocessor.json``, ...)
+    into checkpoint directory ``path``."""
+    for processor in make_de_executor_pre_post_processors(config):
+        processor.save_pretrained(path)
+
+
+def migrate_checkpoint(path: str | Path) -> Path:
+    """Give a checkpoint saved before de-distill wrote processors its LeRobot processors (so
+    ``lerobot-eval --policy.path`` runs it); its weights and config are not touched. The
+    processor files are written beside, then moved in."""
+    root = Path(path)
+    policy = load_policy(root)
+    tmp = root.with_name(root.name + ".processors")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    write_processors(tmp, policy.config)
+    for file in sorted(tmp.iterdir()):
+        file.replace(root / file.name)
+    tmp.rmdir()
+    return root
 
 
 def check_checkpoint(path: Path, policy: ExecutorPolicy, resumable: bool) -> None:

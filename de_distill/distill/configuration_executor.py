@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 from lerobot.optim.optimizers import AdamWConfig
+from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import STATE_NAMES
@@ -44,15 +45,19 @@ class ExecutorConfig(PreTrainedConfig):
     A logit hovering near 0 leaves a thresholded gripper undecided and the policy stuck; the
     headline BC student, 50 episodes on unseen pairs of sets 1-5: 28% thresholded, 48%
     sampled. Checkpoints saved before this field existed load with this default."""
+    train_shift: int = 3
+    """Random-shift augmentation in training: ``forward()`` in train mode moves each sample's
+    views by up to this many pixels (zero fill), whichever trainer calls it (``de-distill
+    train --shift`` sets it)."""
     optimizer_lr: float = 1e-3
     """AdamW learning rate (LeRobot optimizer preset)."""
     optimizer_weight_decay: float = 1e-4
     """AdamW weight decay."""
     normalization_mapping: dict[str, NormalizationMode] = field(default_factory=lambda: {
-        "VISUAL": NormalizationMode.IDENTITY, "STATE": NormalizationMode.MEAN_STD,
+        "VISUAL": NormalizationMode.IDENTITY, "STATE": NormalizationMode.IDENTITY,
         "ACTION": NormalizationMode.IDENTITY})
-    """How LeRobot processors should normalise each feature type (state stats live in the
-    model's buffers, so no processor is needed)."""
+    """What LeRobot's processors normalise: nothing (the state is standardised inside the
+    policy, with statistics kept in its buffers; see ``processor_executor``)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -74,8 +79,12 @@ class ExecutorConfig(PreTrainedConfig):
     def get_optimizer_preset(self) -> AdamWConfig:
         return AdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
 
-    def get_scheduler_preset(self) -> None:
-        return None
+    def get_scheduler_preset(self) -> CosineDecayWithWarmupSchedulerConfig:
+        """de-distill train's schedule: cosine from the learning rate to a tenth of it over the
+        run (LeRobot fits the decay to ``--steps``)."""
+        return CosineDecayWithWarmupSchedulerConfig(
+            num_warmup_steps=0, num_decay_steps=10**9, peak_lr=self.optimizer_lr,
+            decay_lr=0.1 * self.optimizer_lr)
 
     def validate_features(self) -> None:
         missing = [f"observation.images.{c}" for c in self.cameras

@@ -6,6 +6,7 @@ import torch
 import torch.nn.functional as F
 from lerobot.policies.pretrained import PreTrainedPolicy
 
+from de_distill.distill.augmentation import random_shift
 from de_distill.distill.configuration_executor import ExecutorConfig
 from de_distill.distill.trunk import StudentNet
 
@@ -21,13 +22,20 @@ class ExecutorPolicy(PreTrainedPolicy):
     config_class = ExecutorConfig
     name = "de_executor"
 
-    def __init__(self, config: ExecutorConfig, dataset_stats: dict | None = None, **kwargs):
+    def __init__(self, config: ExecutorConfig, dataset_stats: dict | None = None,
+                 dataset_meta=None, **kwargs):
+        if dataset_meta is not None and not config.pretrained_path:
+            # LeRobot builds a new policy from a dataset (lerobot-train): take its views' settings
+            from de_distill.distill.views_settings import adopt_views
+
+            adopt_views(config, dataset_meta.root)
         super().__init__(config)
         self.net = StudentNet(len(config.cameras), config.image_size, config.state_dim,
                               config.channels, config.embedding_dim, config.hidden_dim)
         self.register_buffer("state_mean", torch.zeros(config.state_dim))
         self.register_buffer("state_std", torch.ones(config.state_dim))
         self._grip_generator = torch.Generator().manual_seed(0)
+        self._shift_generator = torch.Generator().manual_seed(0)
         if dataset_stats and "observation.state" in dataset_stats:
             self.set_state_stats(dataset_stats["observation.state"]["mean"],
                                  dataset_stats["observation.state"]["std"])
@@ -46,8 +54,15 @@ class ExecutorPolicy(PreTrainedPolicy):
         # uint8 images become float in the network, after rearranging
         return images, self.normalise_state(batch["observation.state"])
 
+    def seed_augmentation(self, seed: int) -> None:
+        """Seed the training-time random shifts (a resumed run re-seeds from its step)."""
+        self._shift_generator.manual_seed(seed)
+
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
-        velocity, grip_logit = self.net(*self._inputs(batch))
+        images, state = self._inputs(batch)
+        if self.training:
+            images = random_shift(images, self.config.train_shift, self._shift_generator)
+        velocity, grip_logit = self.net(images, state)
         action = batch["action"].float()
         mse = F.mse_loss(velocity, action[:, :4])
         bce = F.binary_cross_entropy_with_logits(grip_logit, (action[:, 4] > 0).float())

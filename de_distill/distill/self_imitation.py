@@ -318,6 +318,8 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
         with np.load(round_file(k)) as kept:
             add(dict(kept))
     gen = torch.Generator().manual_seed(cfg.seed + 7919 * done)
+    policy.config.train_shift = cfg.shift
+    policy.seed_augmentation(cfg.seed + 7919 * done + 1)
     try:
         if done == 0 and not cfg.resume:  # the BC policy's own score: best/ never falls below
             evaluate_and_checkpoint()
@@ -348,7 +350,7 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
                        if sampling is None else
                        torch.multinomial(sampling, cfg.batch_size, replacement=True,
                                          generator=gen))
-                batch = frame_batch(cache, idx, cameras, cfg.shift, gen)
+                batch = frame_batch(cache, idx, cameras)
                 with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
                     loss, parts = policy(batch)
                 optimizer.zero_grad(set_to_none=True)

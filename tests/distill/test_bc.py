@@ -34,8 +34,10 @@ def _losses(policy, rendered) -> tuple[float, float]:
     """BC loss over every frame of the dataset: the trained policy's and an untrained one's."""
     dataset = open_dataset(rendered)
     cache = FrameCache.build(dataset, policy.config.cameras)
-    batch = frame_batch(cache, torch.arange(len(cache)), policy.config.cameras, 0, None)
+    batch = frame_batch(cache, torch.arange(len(cache)), policy.config.cameras)
     fresh = type(policy)(policy.config, dataset_stats=dataset.meta.stats)
+    policy.eval()
+    fresh.eval()
     with torch.no_grad():
         return float(policy.forward(batch)[0]), float(fresh.forward(batch)[0])
 
