@@ -10,7 +10,7 @@ from typing import NoReturn
 
 from de_distill.datasets.recording import VIDEO_CODECS
 from de_distill.dispatcher import SEGMENTERS
-from de_distill.dispatcher.filters import EDGE_METHODS
+from de_distill.dispatcher.filters import AUTO_EDGES, EDGE_METHODS
 from de_distill.dispatcher.programs import PROGRAMS, SWITCH_RULES, check_program
 from de_distill.dispatcher.representations import REPRESENTATIONS
 from de_distill.distill.choices import (
@@ -233,9 +233,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="what the executor sees per camera")
     re_.add_argument("--backend", choices=tuple(SEGMENTERS), default="sim",
                      help="segmentation: simulator ground truth, colour, or OWL-ViT")
-    re_.add_argument("--edges", choices=EDGE_METHODS, default="canny",
-                     help="edge channel: canny of the whole image, or silhouette: outlines of "
-                          "the foreground only (no background texture; sim or color backend)")
+    re_.add_argument("--edges", choices=(*EDGE_METHODS, AUTO_EDGES), default=None,
+                     help="edge channel: canny of the whole image, silhouette: outlines of the "
+                          "foreground only (no background texture; sim or color backend), or "
+                          "auto: silhouette where the backend allows it (default: canny)")
     re_.add_argument("--task", type=_any_task, default=None,
                      help="task override, e.g. 'stack green on red'")
     re_.add_argument("--owlvit-model", default="", help="OWL-ViT model directory")

@@ -12,7 +12,7 @@ from de_distill.datasets.features import IMAGE_PREFIX, LEROBOT_COLUMNS, PHYSICS,
 from de_distill.datasets.reading import camera_frames, open_dataset, read_episode
 from de_distill.datasets.recording import BackgroundDatasetWriter, is_dataset, read_metadata
 from de_distill.dispatcher import Dispatcher, make_segmenter, parse_task
-from de_distill.dispatcher.filters import check_edge_method
+from de_distill.dispatcher.filters import AUTO_EDGES, check_edge_method
 from de_distill.dispatcher.representations import check_representation
 from de_distill.dispatcher.segmentation import estimate_empty
 from de_distill.locking import writes_output
@@ -41,7 +41,9 @@ class RenderConfig:
     edges: str = "canny"
     """Edge channel: ``canny`` of the whole image, or ``silhouette``, the outlines of the
     foreground only (sim: from the physics; color: against the empty workspace, estimated as
-    the per-pixel median over the dataset's episodes - one camera set-up per dataset)."""
+    the per-pixel median over the dataset's episodes - one camera set-up per dataset), or
+    ``auto``: silhouette where the backend allows it, canny elsewhere. The method used is
+    recorded with the dataset."""
     task: str = ""
     """Task override; empty: each episode's own task."""
     owlvit_model: str = ""
@@ -71,13 +73,13 @@ class DatasetRenderer:
                              "--backend color or owlvit")
         if cfg.backend == "owlvit" and not cfg.owlvit_model:
             raise ValueError("--backend owlvit needs --owlvit-model DIR (a model directory)")
-        check_edge_method(cfg.edges)  # before the empty workspace is estimated
-        if cfg.edges == "silhouette" and cfg.backend not in ("sim", "color"):
+        self.edges = self._edge_method()  # before the empty workspace is estimated
+        if self.edges == "silhouette" and cfg.backend not in ("sim", "color"):
             raise ValueError(f"--edges silhouette needs the sim or color backend, which can tell "
                              f"the foreground from the background; {cfg.backend} cannot")
         self.override = parse_task(cfg.task) if cfg.task else None
         kwargs: dict = {"model": cfg.owlvit_model} if cfg.backend == "owlvit" else {}
-        if cfg.backend == "color" and cfg.edges == "silhouette":
+        if cfg.backend == "color" and self.edges == "silhouette":
             if self.source.num_episodes < MIN_EPISODES_FOR_EMPTY:
                 raise ValueError(f"--backend color --edges silhouette estimates the empty "
                                  f"workspace from at least {MIN_EPISODES_FOR_EMPTY} episodes; "
@@ -86,7 +88,7 @@ class DatasetRenderer:
             if any(f["dtype"] == "video" for f in self.source.meta.features.values()):
                 kwargs["foreground_threshold"] = VIDEO_FOREGROUND_THRESHOLD
         self._dispatcher = None if cfg.backend == "sim" else Dispatcher(
-            make_segmenter(cfg.backend, **kwargs), cfg.representation, cfg.edges)
+            make_segmenter(cfg.backend, **kwargs), cfg.representation, self.edges)
         self._scenes: dict[SceneLayout, Scene] = {}
         features = {k: dict(v) for k, v in self.source.meta.features.items()
                     if k not in LEROBOT_COLUMNS}
@@ -96,6 +98,17 @@ class DatasetRenderer:
             features[IMAGE_PREFIX + cam] = view
         self.features = features
         self.carried = [k for k in features if not k.startswith(IMAGE_PREFIX)]
+
+    def _edge_method(self) -> str:
+        """``cfg.edges``, with ``auto`` resolved: silhouette where the backend can tell the
+        foreground (sim; color given enough episodes to estimate the empty workspace), canny
+        elsewhere."""
+        if self.cfg.edges != AUTO_EDGES:
+            return check_edge_method(self.cfg.edges)
+        if self.cfg.backend == "sim" or (self.cfg.backend == "color" and
+                                         self.source.num_episodes >= MIN_EPISODES_FOR_EMPTY):
+            return "silhouette"
+        return "canny"
 
     def _empty_workspace(self, episodes: int = 40, per_episode: int = 5) -> dict[str, np.ndarray]:
         """Per camera, the median of frames spread over up to ``episodes`` episodes."""
@@ -117,14 +130,14 @@ class DatasetRenderer:
             size = int(self.features[IMAGE_PREFIX + self.cameras[0]]["shape"][0])
             self._scenes[layout] = Scene(layout, size)
         return Dispatcher(make_segmenter("sim", scene=self._scenes[layout]),
-                          self.cfg.representation, self.cfg.edges)
+                          self.cfg.representation, self.edges)
 
     def run(self, progress: bool = True) -> Path:
         cfg, source = self.cfg, self.source
         writer = BackgroundDatasetWriter(self.out, f"local/{self.out.name}",
                                          int(source.meta.fps), self.features, use_videos=False)
         bar = tqdm(total=source.meta.total_frames, unit="frame", disable=not progress,
-                   desc=f"render {cfg.backend} {cfg.representation} ({cfg.edges} edges)")
+                   desc=f"render {cfg.backend} {cfg.representation} ({self.edges} edges)")
         episodes = self.recorded.get("episodes", [])
         try:
             for ep in range(source.num_episodes):
@@ -147,7 +160,7 @@ class DatasetRenderer:
                 bar.update(len(data["timestamp"]))
             return writer.finish({
                 "derived_from": str(Path(cfg.input).resolve()), "backend": cfg.backend,
-                "representation": cfg.representation, "edges": cfg.edges,
+                "representation": cfg.representation, "edges": self.edges,
                 "task_override": cfg.task or None,
                 "source": {k: v for k, v in self.recorded.items() if k != "episodes"},
             })

@@ -13,6 +13,10 @@ EDGE_METHODS = ("canny", "sobel", "silhouette")
 background included), or ``silhouette``: the outlines of the foreground (objects, gripper)
 from the segmenter, which no background can change."""
 
+AUTO_EDGES = "auto"
+"""What ``de-distill render --edges`` also takes: silhouette where the backend can tell the
+foreground from the background, canny elsewhere."""
+
 
 def check_edge_method(name: str) -> str:
     if name not in EDGE_METHODS:

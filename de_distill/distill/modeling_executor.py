@@ -50,7 +50,17 @@ class ExecutorPolicy(PreTrainedPolicy):
         return (state.float() - self.state_mean) / self.state_std
 
     def _inputs(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
-        images = torch.stack([batch[f"observation.images.{c}"] for c in self.config.cameras], 1)
+        keys = [f"observation.images.{c}" for c in self.config.cameras]
+        missing = [key for key in keys + ["observation.state"] if key not in batch]
+        if missing:
+            raise ValueError(f"the {self.name} policy reads {', '.join(keys)} and "
+                             f"observation.state; the batch lacks {', '.join(missing)}")
+        images = torch.stack([batch[key] for key in keys], 1)
+        size = self.config.image_size
+        if tuple(images.shape[-2:]) != (size, size):
+            raise ValueError(f"the {self.name} policy reads {size}x{size} images, got "
+                             f"{images.shape[-1]}x{images.shape[-2]}: give {size}x{size} "
+                             f"frames (e.g. --env.image_size={size})")
         # uint8 images become float in the network, after rearranging
         return images, self.normalise_state(batch["observation.state"])
 

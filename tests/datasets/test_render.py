@@ -87,6 +87,9 @@ def test_render_a_dataset_this_project_did_not_write(tmp_path):
     with pytest.raises(ValueError, match="from at least 10 episodes; .* has 1: use --edges canny"):
         render_dataset(RenderConfig(input=str(tmp_path / "foreign"), out=str(tmp_path / "s"),
                                     backend="color", edges="silhouette"), progress=False)
+    auto = render_dataset(RenderConfig(input=str(tmp_path / "foreign"), out=str(tmp_path / "a"),
+                                       backend="color", edges="auto"), progress=False)
+    assert read_metadata(auto)["edges"] == "canny"  # too few episodes for an empty workspace
     assert data["observation.images.top"].shape == (5, 64, 64, 3)
     np.testing.assert_array_equal(data["observation.state"][:, 0], np.arange(5))
     assert (data["observation.images.top"][..., 0] > 0).any()  # red found
@@ -104,6 +107,9 @@ def test_silhouette_edges_are_the_foregrounds_outlines(recording, tmp_path):
     out = render_dataset(RenderConfig(input=str(recording), out=str(tmp_path / "outline"),
                                       edges="silhouette"), progress=False)
     assert read_metadata(out)["edges"] == "silhouette" and read_metadata(canny)["edges"] == "canny"
+    auto = render_dataset(RenderConfig(input=str(recording), out=str(tmp_path / "auto"),
+                                       edges="auto"), progress=False)
+    assert read_metadata(auto)["edges"] == "silhouette"  # the sim backend knows the foreground
     episode = read_metadata(recording)["episodes"][1]
     scene = Scene(SceneLayout(tuple((n, object_spec(i)) for n, i in episode["objects"].items())))
     source, views, plain = (read_episode(_load(d), 1) for d in (recording, out, canny))

@@ -129,3 +129,14 @@ def test_the_edge_method_travels_from_the_dataset_to_the_acting_policy(source, t
             edges = silhouette_filter(front[cam]) > 0
             agree = ((view[..., 2] > 0) & edges).sum() / max(((view[..., 2] > 0) | edges).sum(), 1)
             assert agree == 1.0 if backend == "sim" else agree > 0.7, (backend, cam, agree)
+
+
+def test_missing_features_and_wrong_image_sizes_are_one_line_errors():
+    policy = ExecutorPolicy(ExecutorConfig(cameras=("front_left",)))
+    good = {"observation.images.front_left": torch.zeros(1, 3, 64, 64),
+            "observation.state": torch.zeros(1, policy.config.state_dim)}
+    assert policy.select_action(good).shape == (1, 5)
+    with pytest.raises(ValueError, match="lacks observation.images.front_left"):
+        policy.select_action({"observation.state": good["observation.state"]})
+    with pytest.raises(ValueError, match="reads 64x64 images, got 96x96.*--env.image_size=64"):
+        policy.select_action(good | {"observation.images.front_left": torch.zeros(1, 3, 96, 96)})
