@@ -236,7 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
     re_.add_argument("--edges", choices=(*EDGE_METHODS, AUTO_EDGES), default=None,
                      help="edge channel: canny of the whole image, silhouette: outlines of the "
                           "foreground only (no background texture; sim or color backend), or "
-                          "auto: silhouette where the backend allows it (default: canny)")
+                          "auto (the default): silhouette where the backend allows it, else canny")
     re_.add_argument("--task", type=_any_task, default=None,
                      help="task override, e.g. 'stack green on red'")
     re_.add_argument("--owlvit-model", default="", help="OWL-ViT model directory")

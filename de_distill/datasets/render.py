@@ -38,12 +38,13 @@ class RenderConfig:
     """Executor input representation."""
     backend: str = "sim"
     """Segmentation backend: ``sim`` (our recordings), ``color`` or ``owlvit`` (any RGB)."""
-    edges: str = "canny"
+    edges: str = AUTO_EDGES
     """Edge channel: ``canny`` of the whole image, or ``silhouette``, the outlines of the
     foreground only (sim: from the physics; color: against the empty workspace, estimated as
     the per-pixel median over the dataset's episodes - one camera set-up per dataset), or
-    ``auto``: silhouette where the backend allows it, canny elsewhere. The method used is
-    recorded with the dataset."""
+    ``auto``: silhouette where the backend allows it, canny elsewhere (no background texture
+    reaches the executor where it can be helped). The method used is recorded with the
+    dataset."""
     task: str = ""
     """Task override; empty: each episode's own task."""
     owlvit_model: str = ""

@@ -102,14 +102,14 @@ def test_silhouette_edges_are_the_foregrounds_outlines(recording, tmp_path):
     from de_distill.sim.objects import object_spec
     from de_distill.sim.scene import Scene
 
-    canny = render_dataset(RenderConfig(input=str(recording), out=str(tmp_path / "canny")),
-                           progress=False)
+    canny = render_dataset(RenderConfig(input=str(recording), out=str(tmp_path / "canny"),
+                                        edges="canny"), progress=False)
     out = render_dataset(RenderConfig(input=str(recording), out=str(tmp_path / "outline"),
                                       edges="silhouette"), progress=False)
     assert read_metadata(out)["edges"] == "silhouette" and read_metadata(canny)["edges"] == "canny"
-    auto = render_dataset(RenderConfig(input=str(recording), out=str(tmp_path / "auto"),
-                                       edges="auto"), progress=False)
-    assert read_metadata(auto)["edges"] == "silhouette"  # the sim backend knows the foreground
+    auto = render_dataset(RenderConfig(input=str(recording), out=str(tmp_path / "auto")),
+                          progress=False)
+    assert read_metadata(auto)["edges"] == "silhouette"  # the default; sim knows the foreground
     episode = read_metadata(recording)["episodes"][1]
     scene = Scene(SceneLayout(tuple((n, object_spec(i)) for n, i in episode["objects"].items())))
     source, views, plain = (read_episode(_load(d), 1) for d in (recording, out, canny))
