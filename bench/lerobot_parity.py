@@ -6,9 +6,9 @@
 
 Rows: the shipped teacher on RGB (red-on-blue); the student on RGB frames through its saved
 dispatcher processor (colour backend) against `checkpoint:DIR#color`; the student on views
-rendered by the env (`--env.representation=mask+edge --env.backend=sim`) against
-`checkpoint:DIR`. A checkpoint saved before processors existed is given them first (`de-distill
-migrate`, into a copy). Prints one JSON object and a one-line summary.
+rendered by the env (`--env.representation=mask+edge --env.backend=sim`, the student's edge
+method) against `checkpoint:DIR`. A checkpoint saved before processors existed is given them
+first (`de-distill migrate`, into a copy). Prints one JSON object and a one-line summary.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from de_distill.distill.checkpoints import migrate_checkpoint
-from de_distill.distill.policy_teacher import PRETRAINED_DIR
+from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 from de_distill.eval.sweep import SweepConfig, run_sweep
 from de_distill.sim.seeds import EVAL_SEED
 
@@ -61,11 +61,12 @@ def main() -> None:
         shutil.copytree(args.student, student)
         migrate_checkpoint(student)
     start = time.time()
+    edges = load_policy(student).config.edge_method
     rows = [
         ("teacher rgb", "pretrained", PRETRAINED_DIR, "red-on-blue", ()),
         ("student rgb via processor", f"checkpoint:{student}#color", student, args.pair, ()),
         ("student env views", f"checkpoint:{student}", student, args.pair,
-         ("--env.representation=mask+edge", "--env.backend=sim")),
+         ("--env.representation=mask+edge", "--env.backend=sim", f"--env.edge_method={edges}")),
     ]
     result = []
     for name, spec, path, pair, flags in rows:

@@ -48,7 +48,7 @@ class LeRobotStackingEnv(gym.Env):
 
     def __init__(self, task: str = "red-on-blue", object_set: str = "cubes",
                  condition: str = "none", representation: str = RGB, backend: str = "color",
-                 edge_method: str = "canny", image_size: int = 64,
+                 edge_method: str = "silhouette", image_size: int = 64,
                  cameras: tuple[str, ...] = CAMERA_NAMES, max_steps: int = 400,
                  render_mode: str = "rgb_array") -> None:
         _check(representation, backend)
@@ -115,8 +115,9 @@ class RGBStackingEnvConfig(EnvConfig):
     observation a D/E executor sees."""
     backend: str = "color"
     """Segmentation backend of the dispatcher (with a representation other than ``rgb``)."""
-    edge_method: str = "canny"
-    """Edge map of the dispatcher's views (``canny``, ``silhouette``, ...)."""
+    edge_method: str = "silhouette"
+    """Edge map of the dispatcher's views (``silhouette``, as ``de-distill render`` makes
+    them by default, ``canny``, ...): the one the policy was trained on."""
     image_size: int = 64
     """Side of the square camera images."""
     cameras: list[str] = field(default_factory=lambda: list(CAMERA_NAMES))

@@ -108,7 +108,7 @@ def test_lerobot_eval_runs_a_de_distill_checkpoint_on_rgb_frames(student, tmp_pa
                                _our_rewards(f"checkpoint:{student}#color"), rtol=1e-5)
     np.testing.assert_allclose(
         _lerobot_eval_rewards(student, tmp_path / "views", "--env.representation=mask+edge",
-                              "--env.backend=sim"),
+                              "--env.backend=sim", "--env.edge_method=canny"),
         _our_rewards(f"checkpoint:{student}"), rtol=1e-5)
 
 

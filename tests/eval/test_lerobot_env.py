@@ -66,7 +66,8 @@ def test_dispatcher_views_as_observations():
     obs, _ = env.reset(seed=3)
     plain = RGBStackingEnv(cameras=("front_left",))
     raw, _ = plain.reset(seed=3, options={"task": StackTask("green", "red")})
-    dispatcher = scene_dispatcher(plain.scene, "sim", "mask+edge", "canny", ("front_left",))
+    dispatcher = scene_dispatcher(plain.scene, "sim", "mask+edge", "silhouette",
+                                  ("front_left",))
     dispatcher.set_task("stack green on red")
     views = dispatcher.views({"front_left": raw["front_left"]}, raw["physics"])
     np.testing.assert_array_equal(obs["pixels"]["front_left"], views["front_left"])
