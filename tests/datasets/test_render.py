@@ -107,9 +107,6 @@ def test_silhouette_edges_are_the_foregrounds_outlines(recording, tmp_path):
     out = render_dataset(RenderConfig(input=str(recording), out=str(tmp_path / "outline"),
                                       edges="silhouette"), progress=False)
     assert read_metadata(out)["edges"] == "silhouette" and read_metadata(canny)["edges"] == "canny"
-    auto = render_dataset(RenderConfig(input=str(recording), out=str(tmp_path / "auto")),
-                          progress=False)
-    assert read_metadata(auto)["edges"] == "silhouette"  # the default; sim knows the foreground
     episode = read_metadata(recording)["episodes"][1]
     scene = Scene(SceneLayout(tuple((n, object_spec(i)) for n, i in episode["objects"].items())))
     source, views, plain = (read_episode(_load(d), 1) for d in (recording, out, canny))
@@ -138,3 +135,9 @@ def test_render_bad_inputs(tmp_path, capsys, recording):
     with pytest.raises(SystemExit):
         main(["render", "--input", str(recording), "--out", str(tmp_path / "o"),
               "--representation", "rgb"])
+
+
+def test_the_default_edges_are_silhouettes_with_the_sim_backend(views):
+    """``--edges auto``, the default: the sim backend knows the foreground."""
+    assert RenderConfig(input="x", out="y").edges == "auto"
+    assert read_metadata(views)["edges"] == "silhouette"
