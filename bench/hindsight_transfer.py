@@ -2,7 +2,7 @@
 
     python bench/hindsight_transfer.py [--episodes 400] [--steps 6000] [--dagger-rounds 3]
         [--dagger-episodes 40] [--monolithic-steps 3000] [--eval-episodes 10]
-        [--edges canny|silhouette]
+        [--edges auto|canny|silhouette]
 
 Teacher = the pretrained monolithic policy. Collect its successful red-on-blue episodes on
 cubes, sets 1-5 and random training objects; render mask+edge; behaviour-clone the D/E
@@ -25,7 +25,7 @@ from pathlib import Path
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.recording import is_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
-from de_distill.dispatcher.filters import EDGE_METHODS
+from de_distill.dispatcher.filters import AUTO_EDGES, EDGE_METHODS
 from de_distill.distill.bc import TrainConfig, train
 from de_distill.eval.report import comparison_plot, heatmaps, markdown_table, write_results
 from de_distill.eval.sweep import SweepConfig, run_sweep
@@ -51,8 +51,9 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--sets", default=",".join(SETS))
     parser.add_argument("--work", default="outputs/hindsight_transfer")
-    parser.add_argument("--edges", default=RenderConfig.edges, choices=EDGE_METHODS,
-                        help="edge channel of the executor's views")
+    parser.add_argument("--edges", default=RenderConfig.edges,
+                        choices=(*EDGE_METHODS, AUTO_EDGES),
+                        help="edge channel of the executor's views (render's --edges)")
     args = parser.parse_args()
     sets = tuple(args.sets.split(","))
     work = Path(args.work)
