@@ -8,31 +8,56 @@ worker redoes the episode it had in flight.
 
 from __future__ import annotations
 
-import ctypes
 import multiprocessing as mp
 import os
+import select
 import signal
-import sys
+import threading
 from collections.abc import Callable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from types import ModuleType
 from typing import Any
 
-PR_SET_PDEATHSIG = 1
-"""Linux prctl option: the signal a process gets when its parent dies."""
+PRELOAD = ("de_distill.fork_server_guard", "mujoco", "lerobot.datasets.lerobot_dataset")
+"""What the fork server imports once, so that each child starts without importing it again
+(LeRobot's dataset module pulls in torch, torchvision, transformers and pandas); the guard
+first, so the server dies with its client."""
+
+CLIENT_VARIABLE = "DE_DISTILL_FORK_SERVER_CLIENT"
+"""The pid of the process that starts the fork server, handed to the server's guard."""
+
+
+def child_context() -> mp.context.BaseContext:
+    """The multiprocessing context of every local child process: a fork server, started on
+    first use from a fresh interpreter with :data:`PRELOAD` imported (no threads, no GL
+    context in it), forks each child, so children are as clean as spawned ones and start
+    in a fraction of the time."""
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(list(PRELOAD))
+    os.environ[CLIENT_VARIABLE] = str(os.getpid())  # read by the server when it starts
+    return ctx
 
 
 def die_with_parent(parent: int) -> None:
-    """Call first in a child process: the kernel SIGKILLs it when its parent (pid ``parent``)
-    dies, however the parent dies, so no worker outlives a killed run and writes beside the
-    next one; a child whose parent is already gone exits at once. A no-op in the parent
-    itself (gymnasium's vector env also calls its workers' factory there)."""
+    """Call first in a child process: it SIGKILLs itself as soon as process ``parent`` exits,
+    however ``parent`` dies, so no worker outlives a killed run and writes beside the next
+    one; a child whose parent is already gone exits at once. The watch is on ``parent``
+    itself, not on whoever forked the child (:func:`child_context`'s fork server outlives its
+    clients while any child holds its pipe). A no-op in ``parent`` itself (gymnasium's
+    vector env also calls its workers' factory there)."""
     if os.getpid() == parent:
         return
-    if sys.platform.startswith("linux"):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    if os.getppid() != parent:
+    try:
+        pidfd = os.pidfd_open(parent)
+    except ProcessLookupError:
         os._exit(1)
+    threading.Thread(target=_kill_self_when_readable, args=(pidfd,), daemon=True,
+                     name="die-with-parent").start()
+
+
+def _kill_self_when_readable(fd: int) -> None:
+    select.select([fd], [], [])  # a pidfd turns readable when its process has exited
+    os.kill(os.getpid(), signal.SIGKILL)
 
 
 def init_ray(address: str, workers: int) -> ModuleType:
@@ -97,9 +122,9 @@ class _Worker:
 
 
 def make_pool(workers: int, ray_address: str = "") -> Executor:
-    """A Ray pool when ``ray_address`` is given, else ``workers`` spawned local processes
-    that die with this one."""
+    """A Ray pool when ``ray_address`` is given, else ``workers`` local processes that die
+    with this one."""
     if ray_address:
         return RayPool(ray_address, workers)
-    return ProcessPoolExecutor(max(1, workers), mp_context=mp.get_context("spawn"),
+    return ProcessPoolExecutor(max(1, workers), mp_context=child_context(),
                                initializer=die_with_parent, initargs=(os.getpid(),))

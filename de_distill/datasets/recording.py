@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from de_distill.datasets.features import METADATA_FILE
-from de_distill.parallel import die_with_parent
+from de_distill.parallel import child_context, die_with_parent
 
 VIDEO_CODECS = ("h264", "libsvtav1")
 """Video encoders offered for camera features (h264 is the fast one on CPUs)."""
@@ -118,9 +118,7 @@ class BackgroundDatasetWriter:
     """A :class:`DatasetWriter` in its own process: encoding overlaps the caller's work."""
 
     def __init__(self, out: Path, repo_id: str, fps: int, features: dict, **kwargs) -> None:
-        import multiprocessing as mp
-
-        ctx = mp.get_context("spawn")
+        ctx = child_context()
         self._inbox, self._outbox = ctx.Queue(maxsize=2), ctx.Queue()
         self._process = ctx.Process(target=_writer_process,
                                     args=(os.getpid(), (out, repo_id, fps, features, kwargs),

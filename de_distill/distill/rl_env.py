@@ -31,7 +31,7 @@ from de_distill.dispatcher.programs import (
     make_program,
     program_calls,
 )
-from de_distill.parallel import die_with_parent
+from de_distill.parallel import child_context, die_with_parent
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import COLOURS, EXTRA_PROP
@@ -308,7 +308,8 @@ def make_vector_env(num_envs: int, **kwargs: Any) -> gym.vector.VectorEnv:
     if num_envs == 1:
         return gym.vector.SyncVectorEnv([fn], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     in_worker = partial(_worker_env, os.getpid(), fn)
-    return gym.vector.AsyncVectorEnv([in_worker] * num_envs, context="spawn",
+    context = child_context().get_start_method()  # gymnasium takes the context's name
+    return gym.vector.AsyncVectorEnv([in_worker] * num_envs, context=context,
                                      autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
 
 
