@@ -9,6 +9,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 SYSTEM_PACKAGES := ffmpeg libegl1 libosmesa6 libgl1-mesa-dri
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+# pytest-xdist workers: one per core, at most 4 (TEST_WORKERS=0: the suite in one process).
+TEST_WORKERS ?= $(shell n=$$(nproc); echo $$(( n < 4 ? n : 4 )))
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
@@ -20,7 +22,7 @@ demo: $(VENV)/.installed
 test: $(VENV)/.installed
 	@echo "cpu: $$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs);" \
 	  "flags: $$(grep -owE 'avx2|avx512f|amx_bf16' /proc/cpuinfo | sort -u | xargs)"
-	$(PY) -m pytest -q --durations=15 tests
+	$(PY) -m pytest -q --durations=15 -n $(TEST_WORKERS) --dist worksteal tests
 	$(VENV)/bin/ruff check de_distill tests bench docs plugins
 
 lint: $(VENV)/.installed

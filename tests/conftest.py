@@ -1,12 +1,31 @@
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from filelock import FileLock
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 # No network here: never let a hub lookup wait for one.
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+# Under pytest-xdist each worker has a core of its own: torch threads would only contend.
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def _built_once(tmp_path_factory, name: str, build: Callable[[Path], object]) -> Path:
+    """``build(path)`` once per test run: pytest-xdist's workers share one base directory,
+    and whichever comes first builds while the others wait on the lock."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent
+    path, done = root / name, root / f"{name}.done"
+    with FileLock(root / f"{name}.lock"):
+        if not done.exists():
+            build(path)
+            done.touch()
+    return path
 
 
 @pytest.fixture(scope="session")
@@ -14,18 +33,18 @@ def source(tmp_path_factory) -> Path:
     """Three scripted episodes (cubes, set1, cubes; PNG images), shared by the whole run."""
     from de_distill.datasets.collect import CollectConfig, collect
 
-    out = tmp_path_factory.mktemp("faults") / "expert"
-    return collect(CollectConfig(out=str(out), sets=("cubes", "set1"), episodes=3,
-                                 use_videos=False), progress=False)
+    return _built_once(tmp_path_factory, "expert", lambda out: collect(
+        CollectConfig(out=str(out), sets=("cubes", "set1"), episodes=3, use_videos=False),
+        progress=False))
 
 
 @pytest.fixture(scope="session")
-def views(source) -> Path:
+def views(source, tmp_path_factory) -> Path:
     """``source`` rendered into the executor's views (sim backend, mask+edge)."""
     from de_distill.datasets.render import RenderConfig, render_dataset
 
-    return render_dataset(RenderConfig(input=str(source), out=str(source.parent / "views")),
-                          progress=False)
+    return _built_once(tmp_path_factory, "views", lambda out: render_dataset(
+        RenderConfig(input=str(source), out=str(out)), progress=False))
 
 
 @pytest.fixture(scope="session")

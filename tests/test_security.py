@@ -2,7 +2,7 @@
 runs only when named.
 
 Pickle itself is used by design, but only between this program's own processes
-(multiprocessing's pipes to its child processes, Ray's object store). Files are another matter: checkpoints
+(multiprocessing's pipes to its children, Ray's object store). Files are another matter: checkpoints
 are safetensors + JSON, staged episodes and DAgger/self-imitation rounds are ``.npz`` read
 with ``allow_pickle=False``, datasets are parquet/MP4/JSON, imports are HDF5 read as arrays.
 The first test checks statically that no call in the package can unpickle a file; the

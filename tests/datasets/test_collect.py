@@ -12,7 +12,7 @@ import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from de_distill.cli import main
-from de_distill.datasets.collect import CollectConfig, collect, staging_path
+from de_distill.datasets.collect import staging_path
 from de_distill.datasets.features import ACTION, PHYSICS, camera_key
 from de_distill.datasets.recording import is_dataset, read_metadata
 from de_distill.sim import RGBStackingEnv, StackTask
@@ -26,16 +26,8 @@ def _load(root: Path) -> LeRobotDataset:
     return LeRobotDataset(f"local/{root.name}", root=root, video_backend="pyav")
 
 
-@pytest.fixture(scope="module")
-def image_dataset(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("collect") / "expert"
-    collect(CollectConfig(out=str(out), sets=("cubes", "set1"), episodes=3, use_videos=False),
-            progress=False)
-    return out
-
-
-def test_collect_writes_a_lerobot_dataset(image_dataset):
-    ds = _load(image_dataset)
+def test_collect_writes_a_lerobot_dataset(source):
+    ds = _load(source)
     assert ds.num_episodes == 3 and len(ds) == ds.meta.info.total_frames > 100
     assert {camera_key(c) for c in CAMERA_NAMES} | {"observation.state", ACTION, PHYSICS,
                                                      "next.reward", "next.success",
@@ -43,7 +35,7 @@ def test_collect_writes_a_lerobot_dataset(image_dataset):
     batch = next(iter(torch.utils.data.DataLoader(ds, batch_size=16, shuffle=True)))
     assert batch[camera_key("front_left")].shape == (16, 3, 64, 64)
     assert batch[ACTION].shape == (16, 5) and batch["task"][0] == "stack red on blue"
-    meta = read_metadata(image_dataset)
+    meta = read_metadata(source)
     assert [e["seed"] for e in meta["episodes"]] == [0, 1, 2]
     assert [e["object_set"] for e in meta["episodes"]] == ["cubes", "set1", "cubes"]
     assert meta["episodes"][1]["objects"] == {"red": "r3", "green": "s0", "blue": "b2"}
@@ -52,12 +44,12 @@ def test_collect_writes_a_lerobot_dataset(image_dataset):
     ends = np.cumsum(lengths) - 1
     assert [e["success"] for e in meta["episodes"]] == [bool(ds[int(i)]["next.success"])
                                                          for i in ends]
-    assert not staging_path(image_dataset).exists()
+    assert not staging_path(source).exists()
 
 
-def test_recorded_values_round_trip(image_dataset):
-    ds = _load(image_dataset)
-    meta = read_metadata(image_dataset)["episodes"][1]
+def test_recorded_values_round_trip(source):
+    ds = _load(source)
+    meta = read_metadata(source)["episodes"][1]
     env = RGBStackingEnv(object_set=meta["object_set"])
     env.reset(seed=meta["seed"])
     start = int(ds.meta.episodes[1]["dataset_from_index"])
