@@ -21,7 +21,7 @@ def _built_once(tmp_path_factory, name: str, build: Callable[[Path], object]) ->
     if os.environ.get("PYTEST_XDIST_WORKER"):
         root = root.parent
     path, done = root / name, root / f"{name}.done"
-    with FileLock(root / f"{name}.lock"):
+    with FileLock(root / f"{name}.fixture-lock"):  # not {name}.lock: the outputs lock
         if not done.exists():
             build(path)
             done.touch()
