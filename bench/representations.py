@@ -39,7 +39,7 @@ def _student(work: Path, name: str, dataset: Path, arch: str, args) -> str:
     run = work / name
     train(TrainConfig(dataset=str(dataset), out=str(run), arch=arch, steps=args.steps if
                       arch == "executor" else args.monolithic_steps,
-                      batch_size=DemoConfig.batch_size, eval_every=0,
+                      batch_size=DemoConfig.batch_size, eval_every=0, final_eval=False,
                       resume=(run / "last").exists()))
     return f"checkpoint:{run / 'last'}"
 
