@@ -35,10 +35,9 @@ from de_distill.eval.sweep import SweepConfig, run_sweep
 SEEN = "red-on-blue"
 
 
-def _student(work: Path, name: str, dataset: Path, arch: str, args) -> str:
-    run = work / name
-    train(TrainConfig(dataset=str(dataset), out=str(run), arch=arch, steps=args.steps if
-                      arch == "executor" else args.monolithic_steps,
+def _student(run: Path, dataset: Path, arch: str, steps: int) -> str:
+    """Behaviour-clone one student (resuming what ``run`` holds); its spec for the sweep."""
+    train(TrainConfig(dataset=str(dataset), out=str(run), arch=arch, steps=steps,
                       batch_size=DemoConfig.batch_size, eval_every=0, final_eval=False,
                       resume=(run / "last").exists()))
     return f"checkpoint:{run / 'last'}"
@@ -64,6 +63,9 @@ def main() -> None:
     work, start = Path(args.work), time.time()
     sets, pairs = tuple(args.sets.split(",")), tuple(args.pairs.split(","))
     episodes = Path(args.episodes_from) if args.episodes_from else work / "teacher_rgb"
+    if args.episodes_from and not is_dataset(episodes):
+        parser.error(f"--episodes-from {episodes} is not a LeRobot dataset; give a collected "
+                     "one (e.g. outputs/demo/teacher_episodes) or leave the flag out")
     if not is_dataset(episodes):
         collect(CollectConfig(out=str(episodes), teacher=args.teacher,
                               sets=DemoConfig.collect_sets, episodes=args.episodes,
@@ -74,10 +76,11 @@ def main() -> None:
         if not is_dataset(views):
             render_dataset(RenderConfig(input=str(episodes), out=str(views),
                                         representation=representation))
-        students[representation] = _student(work, f"executor_{representation}", views,
-                                            "executor", args)
+        students[representation] = _student(work / f"executor_{representation}", views,
+                                            "executor", args.steps)
     if args.monolithic_steps:
-        students["monolithic (rgb)"] = _student(work, "monolithic", episodes, "monolithic", args)
+        students["monolithic (rgb)"] = _student(work / "monolithic", episodes, "monolithic",
+                                                args.monolithic_steps)
     results = run_sweep(SweepConfig(policies=tuple(students.values()), sets=sets, pairs=pairs,
                                     episodes=args.eval_episodes, workers=args.workers,
                                     out=str(work / "eval")))

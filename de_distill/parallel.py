@@ -1,4 +1,5 @@
-"""Worker pools for collection and evaluation: local processes, or Ray actors.
+"""Worker pools for collection and evaluation: local processes, or Ray actors; and the one
+multiprocessing context every local child process comes from.
 
 Both pools hand back ``concurrent.futures.Future`` objects, so callers wait on them the same
 way. On Ray each worker is a long-lived actor (its own process, environment and teacher,
