@@ -11,7 +11,7 @@ from typing import NoReturn
 from de_distill.datasets.recording import VIDEO_CODECS
 from de_distill.dispatcher import SEGMENTERS
 from de_distill.dispatcher.filters import AUTO_EDGES, EDGE_METHODS
-from de_distill.dispatcher.programs import PROGRAMS, SWITCH_RULES, check_program
+from de_distill.dispatcher.programs import PROGRAM_STEPS, PROGRAMS, SWITCH_RULES, check_program
 from de_distill.dispatcher.representations import REPRESENTATIONS
 from de_distill.distill.choices import (
     ARCHITECTURE_NAMES,
@@ -22,7 +22,7 @@ from de_distill.distill.choices import (
     MIXED_PRECISION,
     RELABELS,
 )
-from de_distill.sim.env import CONDITIONS
+from de_distill.sim.env import CONDITIONS, EnvConfig
 from de_distill.sim.objects import OBJECT_SETS, check_object_set
 from de_distill.sim.seeds import EVAL_SEED
 from de_distill.sim.task import ALL_PAIRS, StackTask
@@ -109,6 +109,12 @@ def _add_ray_flag(p: argparse.ArgumentParser) -> None:
                    help="run the workers as Ray actors on this cluster ('local' starts one)")
 
 
+def _add_max_steps_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--max-steps", type=_positive, default=None,
+                   help=f"time limit of an evaluation episode (default: {EnvConfig.max_steps}; "
+                        f"programs: {PROGRAM_STEPS} a call)")
+
+
 def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes: int) -> None:
     p.add_argument("--sets", type=_sets, default=_sets(sets),
                    help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
@@ -116,6 +122,7 @@ def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes
                    help=f"comma-separated TOP-on-BOTTOM pairs, or 'all' for the six "
                         f"(default: {pairs})")
     p.add_argument("--episodes", type=_positive, default=episodes, help="episodes per cell")
+    _add_max_steps_flag(p)
     p.add_argument("--workers", type=_positive, default=1, help="parallel processes")
     _add_ray_flag(p)
     p.add_argument("--seed", type=int, default=EVAL_SEED,
@@ -191,6 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--episodes", type=_positive, default=200, help="teacher episodes")
     demo.add_argument("--steps", type=_positive, default=4000, help="executor BC steps")
     demo.add_argument("--eval-episodes", type=_positive, default=10, help="episodes per cell")
+    _add_max_steps_flag(demo)
 
     ev = add_command("eval", help="success of policies over object sets and colour pairs")
     ev.add_argument("--policy", action="append", default=None,

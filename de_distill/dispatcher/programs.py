@@ -8,6 +8,8 @@ from de_distill.dispatcher.parsing import ExecutorCall
 
 SWITCH_RULES: tuple[str, ...] = ("success", "time")
 """When a program moves to its next call: on the sub-task's success signal, or on a time limit."""
+PROGRAM_STEPS = 300
+"""Default time limit per executor call in program episodes."""
 
 
 @dataclass(frozen=True)

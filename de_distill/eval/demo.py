@@ -16,10 +16,9 @@ from de_distill.datasets.recording import is_dataset, read_metadata
 from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.distill.bc import TrainConfig, train
 from de_distill.eval.report import comparison_plot, heatmaps, markdown_table, write_results
-from de_distill.eval.sweep import SweepConfig, run_sweep
+from de_distill.eval.sweep import SweepConfig, make_env, run_sweep
 from de_distill.eval.video import rollout_video
 from de_distill.locking import writes_output
-from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.task import ALL_PAIRS, StackTask
 from de_distill.teachers import make_teacher
 
@@ -45,6 +44,9 @@ class DemoConfig:
     """Behaviour-cloning batch size."""
     eval_episodes: int = 10
     """Episodes per (policy, set, pair) cell."""
+    max_steps: int = 0
+    """Time limit of every closed-loop episode after collection (training's checks, the
+    sweep, the video); 0: the environment's."""
     workers: int = 2
     """Processes for collection and evaluation."""
 
@@ -90,17 +92,18 @@ def run_demo(cfg: DemoConfig) -> str:
     train(TrainConfig(dataset=str(views), out=str(run), steps=cfg.steps,
                       batch_size=cfg.batch_size, eval_every=cfg.steps // 2,
                       eval_episodes=cfg.eval_episodes, eval_sets=cfg.sets,
+                      eval_max_steps=cfg.max_steps or TrainConfig.eval_max_steps,
                       resume=(run / "last").exists()))
     stamp("train")
     student = f"checkpoint:{run / 'best'}"
     results = run_sweep(SweepConfig(policies=(cfg.teacher, student), sets=cfg.sets,
                                     pairs=tuple(p.name for p in ALL_PAIRS),
                                     episodes=cfg.eval_episodes, workers=cfg.workers,
-                                    out=str(out / "eval")))
+                                    max_steps=cfg.max_steps, out=str(out / "eval")))
     stamp("eval")
     write_results(out, results)
     pictures = heatmaps(out, results) + [comparison_plot(out, results)]
-    env = RGBStackingEnv(object_set=cfg.sets[0])
+    env = make_env(SweepConfig(sets=cfg.sets, max_steps=cfg.max_steps), cfg.sets[0])
     policy = make_teacher(student)
     policy.bind(env)
     video, _ = rollout_video(out / "student_green-on-red.mp4", env, policy,

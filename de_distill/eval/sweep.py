@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from de_distill.dispatcher.programs import (
     PROGRAM_OBJECTS,
+    PROGRAM_STEPS,
     Program,
     check_program,
     check_switch,
@@ -35,9 +36,6 @@ from de_distill.sim.task import StackTask
 from de_distill.teachers import make_teacher
 from de_distill.teachers.program_rollout import make_program_env, run_program
 from de_distill.teachers.rollout import run_episode
-
-PROGRAM_STEPS = 300
-"""Time limit per executor call in program episodes."""
 
 
 @dataclass
@@ -66,6 +64,9 @@ class SweepConfig:
     switch: str = "time"
     """When a program moves to its next call: ``time`` (after ``PROGRAM_STEPS``) or
     ``success`` (on the sub-task's success signal, at the latest after ``PROGRAM_STEPS``)."""
+    max_steps: int = 0
+    """Time limit of an episode (a program's: of each call); 0: the default (the
+    environment's for single pairs, ``PROGRAM_STEPS`` a call for programs)."""
     out: str = ""
     """Directory caching finished cells (empty: no caching)."""
 
@@ -75,12 +76,20 @@ class SweepConfig:
         if self.program:
             check_program(self.program)
         check_switch(self.switch)
+        if self.max_steps < 0:
+            raise ValueError(f"--max-steps {self.max_steps}: give a positive number of steps "
+                             "(or 0 for the default)")
         for pair in self.pairs:
             StackTask.parse(pair)
         for name in self.sets:
             check_object_set(name)
         for policy in self.policies:
             make_teacher(policy)
+
+    @property
+    def call_steps(self) -> int:
+        """Time limit of each call of a program."""
+        return self.max_steps or PROGRAM_STEPS
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -108,6 +117,8 @@ class CellResult:
     """Failed program episodes by cause (``call K: KIND``, see ``teachers.program_rollout``)."""
     switch: str = ""
     """The program's switch rule ("" for single pairs)."""
+    max_steps: int = 0
+    """The sweep's time limit (0: the default)."""
     rate: float = field(init=False)
     ci_low: float = field(init=False)
     ci_high: float = field(init=False)
@@ -175,10 +186,11 @@ def make_env(cfg: SweepConfig, object_set: str, render_images: bool = True) -> R
     """The environment of a cell (privileged policies need no images)."""
     program = cell_program(cfg)
     if program is not None:
-        return make_program_env(program, object_set, PROGRAM_STEPS, condition=cfg.condition,
+        return make_program_env(program, object_set, cfg.call_steps, condition=cfg.condition,
                                 render_images=render_images)
+    limit = {"max_steps": cfg.max_steps} if cfg.max_steps else {}
     return RGBStackingEnv(object_set=object_set, condition=cfg.condition,
-                          render_images=render_images)
+                          render_images=render_images, **limit)
 
 
 def run_cell(cfg: SweepConfig, policy_spec: str, object_set: str, pair: str) -> CellResult:
@@ -194,7 +206,7 @@ def run_cell(cfg: SweepConfig, policy_spec: str, object_set: str, pair: str) -> 
     for i in range(cfg.episodes):
         if program is not None:
             r = run_program(env, policy, program, seed=cfg.seed + i, switch=cfg.switch,
-                            time_limit=PROGRAM_STEPS)
+                            time_limit=cfg.call_steps)
             successes += r.success
             steps += r.steps
             failures.update([r.failure] if r.failure else [])
@@ -209,7 +221,7 @@ def run_cell(cfg: SweepConfig, policy_spec: str, object_set: str, pair: str) -> 
                       episodes=n, mean_return=returns / n, mean_steps=steps / n,
                       condition=cfg.condition, seed=cfg.seed,
                       failures=dict(sorted(failures.items())),
-                      switch=cfg.switch if program else "")
+                      switch=cfg.switch if program else "", max_steps=cfg.max_steps)
 
 
 def _store(out: Path, cell: CellResult) -> None:
@@ -233,9 +245,9 @@ def iter_sweep(cfg: SweepConfig) -> Iterator[CellResult]:
                 if path is not None and path.is_file():
                     cached = CellResult.from_dict(json.loads(path.read_text()))
                     if (cached.episodes, cached.condition, cached.seed, cached.weights,
-                            cached.switch) == (cfg.episodes, cfg.condition, cfg.seed,
-                                               weights[policy],
-                                               cfg.switch if cfg.program else ""):
+                            cached.switch, cached.max_steps) == (
+                                cfg.episodes, cfg.condition, cfg.seed, weights[policy],
+                                cfg.switch if cfg.program else "", cfg.max_steps):
                         yield cached
                         continue
                 todo.append((policy, object_set, pair))

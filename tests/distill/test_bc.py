@@ -8,22 +8,11 @@ import pytest
 import torch
 
 from de_distill.cli import main
-from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.reading import open_dataset
-from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.distill.batches import frame_batch
 from de_distill.distill.bc import TrainConfig, train
 from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
-
-
-@pytest.fixture(scope="module")
-def views(tmp_path_factory):
-    root = tmp_path_factory.mktemp("bc")
-    rgb = collect(CollectConfig(out=str(root / "rgb"), episodes=2, use_videos=False),
-                  progress=False)
-    return rgb, render_dataset(RenderConfig(input=str(rgb), out=str(root / "views")),
-                               progress=False)
 
 
 def _history(run):
@@ -44,9 +33,8 @@ def _losses(policy, rendered) -> tuple[float, float]:
 
 @pytest.mark.slow
 def test_bc_lowers_the_loss_and_resumes(views, tmp_path, capsys):
-    rgb, rendered = views
     run = tmp_path / "run"
-    cfg = TrainConfig(dataset=str(rendered), out=str(run), steps=60, batch_size=32,
+    cfg = TrainConfig(dataset=str(views), out=str(run), steps=60, batch_size=32,
                       eval_every=30, eval_episodes=1, eval_max_steps=30, lr=3e-3)
     train(cfg, progress=False)
     first = _history(run)
@@ -55,7 +43,7 @@ def test_bc_lowers_the_loss_and_resumes(views, tmp_path, capsys):
     with pytest.raises(FileExistsError):
         train(cfg, progress=False)
     # Loss on the training data drops well below the untrained network's.
-    trained, untrained = _losses(load_policy(run / "last"), rendered)
+    trained, untrained = _losses(load_policy(run / "last"), views)
     assert trained < 0.7 * untrained
     # Resume continues from the last checkpoint to the new step count.
     cfg.steps, cfg.resume = 90, True
@@ -75,54 +63,52 @@ def test_bc_lowers_the_loss_and_resumes(views, tmp_path, capsys):
 
 @pytest.mark.slow
 def test_bf16_autocast_trains_with_float32_weights_and_bad_modes_are_refused(views, tmp_path):
-    rgb, rendered = views
     run = tmp_path / "bf16"
-    train(TrainConfig(dataset=str(rendered), out=str(run), steps=60, batch_size=32,
+    train(TrainConfig(dataset=str(views), out=str(run), steps=60, batch_size=32,
                       eval_every=0, eval_episodes=1, eval_max_steps=30, lr=3e-3,
                       mixed_precision="bf16"),
           progress=False)
     policy = load_policy(run / "last")
     assert all(p.dtype == torch.float32 for p in policy.parameters())
-    trained, untrained = _losses(policy, rendered)
+    trained, untrained = _losses(policy, views)
     assert trained < 0.7 * untrained
     assert json.loads((run / "train_config.json").read_text())["bf16_autocast"] is True
     with pytest.raises(ValueError, match="--mixed-precision 'fp16'"):
-        train(TrainConfig(dataset=str(rendered), out=str(tmp_path / "bad"),
+        train(TrainConfig(dataset=str(views), out=str(tmp_path / "bad"),
                           mixed_precision="fp16"), progress=False)
     assert not (tmp_path / "bad").exists()
 
 
 @pytest.mark.slow
-def test_init_from_starts_at_the_checkpoint_and_refuses_a_mismatch(views, tmp_path):
-    rgb, rendered = views
+def test_init_from_starts_at_the_checkpoint_and_refuses_a_mismatch(source, views, tmp_path):
     first = tmp_path / "first"
-    train(TrainConfig(dataset=str(rendered), out=str(first), steps=40, batch_size=32,
+    train(TrainConfig(dataset=str(views), out=str(first), steps=40, batch_size=32,
                       eval_every=0, eval_episodes=1, eval_max_steps=30, lr=3e-3), progress=False)
     start = load_policy(first / "last")
     # lr 0: the continued run's weights stay exactly those it started from (a fresh network
     # from the same seed would differ), and so its loss is the trained one.
     again = tmp_path / "again"
-    train(TrainConfig(dataset=str(rendered), out=str(again), steps=1, batch_size=8,
+    train(TrainConfig(dataset=str(views), out=str(again), steps=1, batch_size=8,
                       eval_every=0, eval_episodes=1, eval_max_steps=30, lr=0.0, seed=5,
                       init_from=str(first / "last")), progress=False)
     continued = load_policy(again / "last")
     for name, value in start.state_dict().items():
         assert torch.equal(continued.state_dict()[name], value), name
-    trained, untrained = _losses(continued, rendered)
+    trained, untrained = _losses(continued, views)
     assert trained < 0.7 * untrained
     # The shipped teacher sees RGB: refused for an executor on dispatcher views, nothing written.
-    assert main(["train", "--dataset", str(rendered), "--out", str(tmp_path / "bad"),
+    assert main(["train", "--dataset", str(views), "--out", str(tmp_path / "bad"),
                  "--init-from", "pretrained"]) == 2
     assert not (tmp_path / "bad").exists()
     with pytest.raises(ValueError, match="--init-from .* is a de_monolithic on rgb"):
-        train(TrainConfig(dataset=str(rendered), out=str(tmp_path / "bad"),
+        train(TrainConfig(dataset=str(views), out=str(tmp_path / "bad"),
                           init_from="pretrained"), progress=False)
     with pytest.raises(ValueError, match="--init-from: .* is not a de-distill checkpoint"):
-        train(TrainConfig(dataset=str(rendered), out=str(tmp_path / "bad"),
+        train(TrainConfig(dataset=str(views), out=str(tmp_path / "bad"),
                           init_from=str(tmp_path)), progress=False)
     # ...and accepted for a monolithic student on RGB, which then acts with its weights.
     mono = tmp_path / "mono"
-    train(TrainConfig(dataset=str(rgb), out=str(mono), arch="monolithic", steps=1,
+    train(TrainConfig(dataset=str(source), out=str(mono), arch="monolithic", steps=1,
                       batch_size=8, eval_every=0, eval_episodes=1, eval_max_steps=30, lr=0.0,
                       init_from="pretrained"), progress=False)
     shipped, copied = load_policy(PRETRAINED_DIR), load_policy(mono / "last")
@@ -131,9 +117,8 @@ def test_init_from_starts_at_the_checkpoint_and_refuses_a_mismatch(views, tmp_pa
 
 @pytest.mark.slow
 def test_dagger_grows_the_dataset(views, tmp_path):
-    rgb, rendered = views
     run = tmp_path / "dagger"
-    train(TrainConfig(dataset=str(rendered), out=str(run), steps=20, batch_size=16,
+    train(TrainConfig(dataset=str(views), out=str(run), steps=20, batch_size=16,
                       eval_every=0, eval_episodes=1, eval_max_steps=30, dagger_rounds=1,
                       dagger_episodes=1,
                       dagger_steps=10), progress=False)
@@ -144,8 +129,8 @@ def test_dagger_grows_the_dataset(views, tmp_path):
     acc.Reload()
     for scalar in acc.Tags()["scalars"]:
         events[scalar] = [e.value for e in acc.Scalars(scalar)]
-    total = sum(json.loads((rendered / "meta" / "de_distill.json").read_text())["episodes"][i]
-                ["length"] for i in range(2))
+    total = sum(episode["length"] for episode in json.loads(
+        (views / "meta" / "de_distill.json").read_text())["episodes"])
     assert events["dagger/frames"][0] > total
     assert _history(run)["step"] == 30
     # Rounds are kept on disk: a resumed run reloads round 0 and goes on with round 1.
@@ -153,7 +138,7 @@ def test_dagger_grows_the_dataset(views, tmp_path):
     kept = round0.read_bytes()
     with np.load(round0) as saved:
         assert len(saved["action"]) == events["dagger/frames"][0] - total
-    train(TrainConfig(dataset=str(rendered), out=str(run), steps=20, batch_size=16,
+    train(TrainConfig(dataset=str(views), out=str(run), steps=20, batch_size=16,
                       eval_every=0, eval_episodes=1, eval_max_steps=30, dagger_rounds=2,
                       dagger_episodes=1,
                       dagger_steps=10, resume=True), progress=False)
@@ -161,12 +146,11 @@ def test_dagger_grows_the_dataset(views, tmp_path):
     assert _history(run)["step"] == 40
 
 
-def test_train_bad_inputs(views, tmp_path, capsys):
-    rgb, rendered = views
-    assert main(["train", "--dataset", str(rgb), "--arch", "executor",
+def test_train_bad_inputs(source, views, tmp_path, capsys):
+    assert main(["train", "--dataset", str(source), "--arch", "executor",
                  "--out", str(tmp_path / "r")]) == 2
     assert "needs dispatcher views" in capsys.readouterr().err
-    assert main(["train", "--dataset", str(rendered), "--arch", "monolithic",
+    assert main(["train", "--dataset", str(views), "--arch", "monolithic",
                  "--out", str(tmp_path / "r")]) == 2
     assert "needs raw RGB" in capsys.readouterr().err
     assert main(["train", "--dataset", str(tmp_path / "none"), "--out", str(tmp_path / "r")]) == 2
@@ -179,7 +163,7 @@ def test_data_parallel_training_under_torchrun(views, tmp_path):
     env = dict(os.environ, ACCELERATE_USE_CPU="true", OMP_NUM_THREADS="1")
     proc = subprocess.run(
         [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "-m",
-         "de_distill.cli", "train", "--dataset", str(views[1]), "--out", str(run),
+         "de_distill.cli", "train", "--dataset", str(views), "--out", str(run),
          "--steps", "20", "--eval-every", "20", "--eval-episodes", "1", "--batch-size", "16"],
         env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]

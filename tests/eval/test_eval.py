@@ -5,12 +5,11 @@ import pytest
 import torch
 
 from de_distill.cli import main
-from de_distill.dispatcher.programs import PROGRAM_OBJECTS, make_program
+from de_distill.dispatcher.programs import PROGRAM_OBJECTS, PROGRAM_STEPS, make_program
 from de_distill.distill.configuration_executor import ExecutorConfig
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.eval.stats import wilson_interval
 from de_distill.eval.sweep import (
-    PROGRAM_STEPS,
     SweepConfig,
     cell_path,
     make_env,
@@ -106,6 +105,23 @@ def test_cached_cells_are_redone_when_the_checkpoint_changes(tmp_path):
     assert again.mean_steps > 0 and again.weights not in ("", first.weights)
 
 
+def test_max_steps_limits_every_episode_and_keys_the_cache(tmp_path):
+    """A sweep's time limit cuts every episode (a program's: every call), is recorded in the
+    cell, and a cell measured with another limit is not reused."""
+    cfg = SweepConfig(sets=("cubes",), pairs=("red-on-blue",), episodes=2, out=str(tmp_path))
+    full = run_sweep(cfg, progress=False)[0]
+    assert full.max_steps == 0 and full.mean_steps > 30  # the expert needs longer than that
+    cut = run_sweep(SweepConfig(sets=("cubes",), pairs=("red-on-blue",), episodes=2,
+                                max_steps=30, out=str(tmp_path)), progress=False)[0]
+    assert cut.max_steps == 30 and cut.mean_steps == 30 and cut.successes == 0
+    assert run_sweep(cfg, progress=False)[0].to_dict() == full.to_dict()
+    program = run_sweep(SweepConfig(sets=("cubes",), program="triple-stack", episodes=1,
+                                    max_steps=20), progress=False)[0]
+    assert program.mean_steps == 2 * 20 and program.successes == 0
+    with pytest.raises(ValueError, match="--max-steps -1"):
+        SweepConfig(max_steps=-1).validate()
+
+
 @pytest.mark.parametrize("program,switch", [("two-towers", "time"), ("triple-stack", "time"),
                                             ("four-stack", "success")])
 def test_programs_evaluate(program, switch, tmp_path):
@@ -153,6 +169,7 @@ def test_condition_cells(tmp_path):
     (["eval", "--sets", "cubes,set7"], "--sets"),
     (["eval", "--pairs", "red-on-red"], "--pairs"),
     (["eval", "--episodes", "0"], "--episodes"),
+    (["eval", "--max-steps", "0"], "--max-steps"),
     (["eval", "--workers", "x"], "--workers"),
     (["eval", "--condition", "fog"], "--condition"),
     (["eval", "--program", "pyramid"], "--program"),
