@@ -18,6 +18,7 @@ from de_distill.sim.arena import (
     prop_rgba,
 )
 from de_distill.sim.backgrounds import PLAIN, Background, draw_background
+from de_distill.sim.lift import LiftTask
 from de_distill.sim.objects import (
     COLOURS,
     EXTRA_PROP,
@@ -27,7 +28,8 @@ from de_distill.sim.objects import (
     object_spec,
 )
 from de_distill.sim.scene import Scene
-from de_distill.sim.task import StackTask, is_stacked, shaped_reward, stage_rewards
+from de_distill.sim.task import StackTask, shaped_reward
+from de_distill.sim.tasks import Task, goal_holds, parse_task, task_stages
 
 CONDITIONS: tuple[str, ...] = ("none", "background", "background:train", "background:heldout",
                                "recolor", "four-objects", "single-object")
@@ -91,9 +93,10 @@ class EnvConfig:
 
 
 class RGBStackingEnv(gym.Env):
-    """Stack TOP on BOTTOM with a Cartesian parallel-jaw gripper, 5-D action in [-1, 1].
+    """Stack TOP on BOTTOM, or lift an object, with a Cartesian parallel-jaw gripper, 5-D
+    action in [-1, 1].
 
-    Reset options: ``task`` (``"stack red on blue"``, ``"green-on-red"`` or a pair),
+    Reset options: ``task`` (``"stack red on blue"``, ``"green-on-red"``, a pair, ``"lift-red"``),
     ``object_set`` and ``condition`` (overrides for this and later episodes), ``stacked``
     (``[(top, bottom), ...]``: stacks built into this episode's initial state, in order).
     """
@@ -114,8 +117,9 @@ class RGBStackingEnv(gym.Env):
         self.config = config
         self.render_mode = "rgb_array"
         self.n_substeps = round(config.control_dt / 0.005)
-        self.task = StackTask()
+        self.task: Task = StackTask()
         self.scene: Scene | None = None
+        self._rest_height = 0.0
         self._steps = 0
         self._held = 0
         # Build a first scene now: it fixes the physics-state size and checks the meshes.
@@ -136,7 +140,7 @@ class RGBStackingEnv(gym.Env):
         specs = draw_objects(self.config.object_set, rng)
         names: tuple[str, ...] = COLOURS
         if self.config.condition == "single-object":
-            names = (self.task.top, self.task.bottom)
+            names = self.task.objects
         objects = tuple((n, specs[n]) for n in names)
         if self.config.condition == "four-objects":
             objects += ((EXTRA_PROP, object_spec("s0")),)
@@ -219,7 +223,7 @@ class RGBStackingEnv(gym.Env):
             self.config.condition = check_condition(options.pop("condition"))
         stacks = [StackTask.parse(tuple(pair)) for pair in options.pop("stacked", ())]
         if "task" in options:
-            task = StackTask.parse(options.pop("task"))
+            task = parse_task(options.pop("task"))
             self._check_task_objects(task, self._scene_props(task))
             self.task = task
         if options:
@@ -232,26 +236,39 @@ class RGBStackingEnv(gym.Env):
             self._build_stack(scene, stack)
         self._steps = 0
         self._held = 0
-        return self._observation(), self._info(stacked=False)
+        self._rest_height = self._task_rest_height()
+        return self._observation(), self._info(holds=False)
 
-    def set_task(self, task: str | tuple[str, str] | StackTask) -> StackTask:
+    def set_task(self, task: str | tuple[str, ...] | Task) -> Task:
         """Switch the task mid-episode (dispatcher programs); success counting restarts."""
-        task = StackTask.parse(task)
+        task = parse_task(task)
         if self.config.condition == "single-object":
             raise ValueError("the single-object scene holds only its episode's two objects; "
                              "switch tasks with reset(options={'task': ...})")
         self._check_task_objects(task, self.scene.object_names)
         self.task = task
         self._held = 0
+        self._rest_height = self._task_rest_height()
         return task
 
-    def _scene_props(self, task: StackTask) -> tuple[str, ...]:
+    def _task_rest_height(self) -> float:
+        """The lifted object's centre height as the task begins (0 for other tasks)."""
+        if isinstance(self.task, LiftTask):
+            return float(self.scene.object_pos(self.task.target)[2])
+        return 0.0
+
+    @property
+    def rest_height(self) -> float:
+        """The height a lift task measures from (see ``_task_rest_height``)."""
+        return self._rest_height
+
+    def _scene_props(self, task: Task) -> tuple[str, ...]:
         if self.config.condition == "single-object":
-            return (task.top, task.bottom)
+            return task.objects
         return COLOURS + ((EXTRA_PROP,) if self.config.condition == "four-objects" else ())
 
-    def _check_task_objects(self, task: StackTask, present: tuple[str, ...]) -> None:
-        missing = [o for o in (task.top, task.bottom) if o not in present]
+    def _check_task_objects(self, task: Task, present: tuple[str, ...]) -> None:
+        missing = [o for o in task.objects if o not in present]
         if missing:
             raise ValueError(f"task {task.text!r} names {', '.join(missing)}, which is not in "
                              f"this scene ({', '.join(present)}); {EXTRA_PROP} exists only in "
@@ -284,9 +301,9 @@ class RGBStackingEnv(gym.Env):
         # that images, contacts and the recorded state all describe the same instant.
         mujoco.mj_forward(scene.model, scene.data)
         self._steps += 1
-        stacked = is_stacked(scene, self.task)
-        self._held = self._held + 1 if stacked else 0
-        info = self._info(stacked)
+        holds = goal_holds(scene, self.task, self._rest_height)
+        self._held = self._held + 1 if holds else 0
+        info = self._info(holds)
         terminated = bool(info["success"] and self.config.terminate_on_success)
         truncated = self._steps >= self.config.max_steps and not terminated
         return self._observation(), info["reward"], terminated, truncated, info
@@ -316,14 +333,16 @@ class RGBStackingEnv(gym.Env):
             obs.update(self.scene.render(self.config.cameras))
         return obs
 
-    def _info(self, stacked: bool) -> dict[str, Any]:
-        stages = stage_rewards(self.scene, self.task)
+    def _info(self, holds: bool) -> dict[str, Any]:
+        stages = task_stages(self.scene, self.task, self._rest_height)
+        lift = isinstance(self.task, LiftTask)
         return {
             "task": self.task.text,
             "pair": self.task.name,
             "object_set": self.config.object_set,
             "objects": {n: s.object_id for n, s in self.scene.layout.objects},
-            "stacked": stacked,
+            "stacked": holds and not lift,
+            "lifted": holds and lift,
             "success": self._held >= self.config.success_hold_steps,
             "reward": shaped_reward(stages),
             "stages": stages,

@@ -64,6 +64,11 @@ class StackTask:
         return f"stack {self.top} on {self.bottom}"
 
     @property
+    def objects(self) -> tuple[str, ...]:
+        """The objects the task names, in the executor's argument order."""
+        return (self.top, self.bottom)
+
+    @property
     def distractors(self) -> tuple[str, ...]:
         return tuple(c for c in COLOURS if c not in (self.top, self.bottom))
 
@@ -74,7 +79,7 @@ ALL_PAIRS: tuple[StackTask, ...] = tuple(
 """The six ordered colour pairs."""
 
 
-def _tolerance(distance: float, margin: float) -> float:
+def tolerance(distance: float, margin: float) -> float:
     """1 at zero distance, smoothly falling to ~0.1 at ``margin`` (dm_control-style gaussian)."""
     return float(np.exp(-0.5 * (distance / margin) ** 2 * 4.6))
 
@@ -100,13 +105,13 @@ def stage_rewards(scene: Scene, task: StackTask) -> dict[str, float]:
     top_v, bottom_v = scene.object_vertices(task.top), scene.object_vertices(task.bottom)
     top, bottom = top_v.mean(0), bottom_v.mean(0)
     grasped = scene.grasped_object() == task.top
-    reach = _tolerance(float(np.linalg.norm(tcp - top)), 0.1)
+    reach = tolerance(float(np.linalg.norm(tcp - top)), 0.1)
     lifted_by = top_v[:, 2].min() - bottom_v[:, 2].max()
-    lift = float(grasped) * _tolerance(max(0.0, 0.03 - lifted_by), 0.05)
-    hover = float(grasped and lifted_by > 0.0) * _tolerance(
+    lift = float(grasped) * tolerance(max(0.0, 0.03 - lifted_by), 0.05)
+    hover = float(grasped and lifted_by > 0.0) * tolerance(
         float(np.linalg.norm(top[:2] - bottom[:2])), 0.05)
     stacked = is_stacked(scene, task)
-    leave = float(stacked and not grasped) * _tolerance(
+    leave = float(stacked and not grasped) * tolerance(
         max(0.0, top[2] + LEAVE_HEIGHT - tcp[2]), 0.05)
     return {
         "reach_grasp": 0.5 * reach + 0.5 * float(grasped),
@@ -118,7 +123,7 @@ def stage_rewards(scene: Scene, task: StackTask) -> dict[str, float]:
 
 
 def shaped_reward(stages: dict[str, float]) -> float:
-    """Staged reward in [0, 1]: the furthest stage reached counts, with its progress."""
-    order = ("reach_grasp", "lift", "hover", "stack", "stack_leave")
-    return max((k + stages[name]) / len(order) for k, name in enumerate(order)
-               if k == 0 or stages[name] > 0.0)
+    """Staged reward in [0, 1] from a task's stages in their order: the furthest stage
+    reached counts, with its progress."""
+    return max((k + progress) / len(stages) for k, progress in enumerate(stages.values())
+               if k == 0 or progress > 0.0)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from de_distill.sim.env import RGBStackingEnv
-from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import Task
 from de_distill.teachers.base import Teacher
 
 
@@ -46,7 +46,7 @@ def run_episode(
     policy: Teacher,
     *,
     seed: int,
-    task: StackTask,
+    task: Task,
     frames: list[np.ndarray] | None = None,
 ) -> EpisodeResult:
     """Roll ``policy`` out for one episode; append ``env.render()`` frames if given a list."""

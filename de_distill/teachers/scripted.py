@@ -1,4 +1,5 @@
-"""A privileged scripted stacking expert: a function of the current physics state only."""
+"""A privileged scripted expert for stacking and lifting: a function of the current physics
+state only."""
 
 from __future__ import annotations
 
@@ -14,8 +15,10 @@ from de_distill.sim.env import (
     WORKSPACE_LOW,
     RGBStackingEnv,
 )
+from de_distill.sim.lift import LiftTask
 from de_distill.sim.scene import Scene
 from de_distill.sim.task import StackTask, is_stacked
+from de_distill.sim.tasks import Task
 from de_distill.teachers.base import Teacher, register_teacher
 
 OPEN, CLOSE = -1.0, 1.0
@@ -64,6 +67,8 @@ class ExpertConfig:
     """Max yaw error (rad) from that angle before lowering onto a ridge."""
     retreat_height: float = 0.12
     """Height of the TCP above the stacked object after release (m)."""
+    lift_clearance: float = 0.08
+    """How far above its resting height a lifted object's centre is raised and held (m)."""
     angles: np.ndarray = field(
         default_factory=lambda: np.linspace(-np.pi / 2, np.pi / 2, 180, endpoint=False))
     """Candidate closing directions (rad), one period of the two-finger symmetry."""
@@ -171,82 +176,107 @@ def _velocity(target: np.ndarray, tcp: np.ndarray, cfg: ExpertConfig) -> np.ndar
         MAX_LINEAR_SPEED
 
 
-def expert_action(scene: Scene, task: StackTask, cfg: ExpertConfig = ExpertConfig()) -> np.ndarray:
-    """The expert's action for the scene's current state (no memory between calls)."""
+def expert_action(scene: Scene, task: Task, cfg: ExpertConfig = ExpertConfig(),
+                  rest_height: float = 0.0) -> np.ndarray:
+    """The expert's action for the scene's current state (no memory between calls);
+    ``rest_height``: a lifted object's centre height when the lift began."""
+    if isinstance(task, LiftTask):
+        target, wz, grip = _lift(scene, task, rest_height, cfg)
+    else:
+        target, wz, grip = _stack(scene, task, cfg)
+    return np.array([*_velocity(target, scene.tcp_pos(), cfg), wz, grip], dtype=np.float32)
+
+
+def _lift(scene: Scene, task: LiftTask, rest_height: float,
+          cfg: ExpertConfig) -> tuple[np.ndarray, float, float]:
+    """Grasp the object, then raise it straight up and hold it there."""
+    if scene.grasped_object() != task.target:
+        return _grasp(scene, task.target, cfg)
+    tcp = scene.tcp_pos()
+    rise = rest_height + cfg.lift_clearance - scene.object_pos(task.target)[2]
+    return np.array([tcp[0], tcp[1], tcp[2] + rise]), 0.0, CLOSE
+
+
+def _stack(scene: Scene, task: StackTask, cfg: ExpertConfig) -> tuple[np.ndarray, float, float]:
+    """Grasp TOP, carry it over BOTTOM, lower it on, let go and retreat upwards."""
     tcp, yaw, opening = scene.tcp_pos(), scene.tcp_yaw(), scene.opening()
     held = scene.grasped_object()
     top_v = scene.object_vertices(task.top)
-    top_high = float(top_v[:, 2].max())
-    # Highest point of every other prop: travel clears them all, not just the target.
-    others_high = max(float(scene.object_vertices(n)[:, 2].max())
-                      for n in scene.object_names if n != task.top)
-    wz = 0.0
-
     if is_stacked(scene, task, ignore_robot=True):
         # Release, then retreat upwards (stack-and-leave) once the fingers have let go and
         # stopped opening (wide open, or blocked by the bottom prop).
-        grip = OPEN
         opening_up = opening < 0.8 * MAX_OPENING and scene.opening_velocity() > 0.005
         target = tcp if held == task.top or opening_up else \
-            np.array([tcp[0], tcp[1], top_high + cfg.retreat_height])
-    elif held == task.top:
-        grip = CLOSE
-        bottom_v = scene.object_vertices(task.bottom)
-        clearance = float(top_v[:, 2].min() - bottom_v[:, 2].max())
-        # Centre of mass of TOP over the centre of BOTTOM's upper face: the stablest stack.
-        bottom_triangles = scene.object_triangles(task.bottom)
-        support = support_point(bottom_v, bottom_triangles, cfg)
-        offset = support - scene.object_com(task.top)[:2]
-        turn = ridge_yaw(bottom_triangles, yaw, cfg)
-        turned = turn is None or abs(turn - yaw) < cfg.ridge_yaw_gate
-        if turn is not None:
-            wz = _yaw_rate(turn - yaw, cfg)
-        # Where the TCP must go, kept inside the workspace (the best reachable placement).
-        xy = np.clip(tcp[:2] + offset, WORKSPACE_LOW[:2], WORKSPACE_HIGH[:2])
-        if np.linalg.norm(xy - tcp[:2]) > cfg.place_gate or not turned:
-            travel_clearance = float(top_v[:, 2].min()) - others_high
-            lift = max(0.0, cfg.carry_clearance - travel_clearance)
-            xy = xy if travel_clearance > 0.0 else tcp[:2]
-            target = np.array([xy[0], xy[1], tcp[2] + lift])
-        else:
-            descend = max(clearance - cfg.place_clearance, 0.004)
-            target = np.array([xy[0], xy[1], tcp[2] - descend])
+            np.array([tcp[0], tcp[1], float(top_v[:, 2].max()) + cfg.retreat_height])
+        return target, 0.0, OPEN
+    if held != task.top:
+        return _grasp(scene, task.top, cfg)
+    wz = 0.0
+    bottom_v = scene.object_vertices(task.bottom)
+    clearance = float(top_v[:, 2].min() - bottom_v[:, 2].max())
+    # Centre of mass of TOP over the centre of BOTTOM's upper face: the stablest stack.
+    bottom_triangles = scene.object_triangles(task.bottom)
+    support = support_point(bottom_v, bottom_triangles, cfg)
+    offset = support - scene.object_com(task.top)[:2]
+    turn = ridge_yaw(bottom_triangles, yaw, cfg)
+    turned = turn is None or abs(turn - yaw) < cfg.ridge_yaw_gate
+    if turn is not None:
+        wz = _yaw_rate(turn - yaw, cfg)
+    # Where the TCP must go, kept inside the workspace (the best reachable placement).
+    xy = np.clip(tcp[:2] + offset, WORKSPACE_LOW[:2], WORKSPACE_HIGH[:2])
+    if np.linalg.norm(xy - tcp[:2]) > cfg.place_gate or not turned:
+        travel_clearance = float(top_v[:, 2].min()) - _others_high(scene, task.top)
+        lift = max(0.0, cfg.carry_clearance - travel_clearance)
+        xy = xy if travel_clearance > 0.0 else tcp[:2]
+        target = np.array([xy[0], xy[1], tcp[2] + lift])
     else:
-        plan = plan_grasp(top_v, scene.object_com(task.top), yaw, cfg)
-        centre = np.clip(plan.centre, WORKSPACE_LOW[:2], WORKSPACE_HIGH[:2])
-        grasp_z = grasp_height(top_v, cfg)
-        hover_z = max(grasp_z + cfg.approach_height, top_high + 0.03)
-        travel_z = max(hover_z, others_high + 0.03)
-        yaw_err = plan.yaw - yaw
-        xy_err = float(np.linalg.norm(centre - tcp[:2]))
-        closing = opening < min(plan.width + 0.012, MAX_OPENING - 0.004)
-        # Hysteresis from the state itself: a gripper already closing keeps closing nearby.
-        scale = 2.5 if closing else 1.0
-        at_grasp = (xy_err < cfg.xy_gate * scale and abs(yaw_err) < cfg.yaw_gate * scale
-                    and abs(tcp[2] - grasp_z) < cfg.z_gate * scale)
-        missed = opening < 0.005 or held is not None
-        wz = _yaw_rate(yaw_err, cfg)
-        if at_grasp and not missed:
-            grip = CLOSE
-            target = np.array([centre[0], centre[1], grasp_z])
-        else:
-            grip = OPEN
-            aligned = xy_err < cfg.xy_gate and abs(yaw_err) < cfg.yaw_gate
-            if closing:
-                target = tcp  # wait for the fingers to open
-            elif aligned:
-                target = np.array([centre[0], centre[1], grasp_z])
-            elif xy_err > 0.02:  # travel above every prop, rising first
-                xy = centre if tcp[2] >= travel_z - 0.01 else tcp[:2]
-                target = np.array([xy[0], xy[1], travel_z])
-            else:
-                target = np.array([centre[0], centre[1], hover_z])
-    return np.array([*_velocity(target, tcp, cfg), wz, grip], dtype=np.float32)
+        descend = max(clearance - cfg.place_clearance, 0.004)
+        target = np.array([xy[0], xy[1], tcp[2] - descend])
+    return target, wz, CLOSE
+
+
+def _others_high(scene: Scene, name: str) -> float:
+    """Highest point of every prop but ``name``: travel clears them all, not just a target."""
+    return max(float(scene.object_vertices(n)[:, 2].max())
+               for n in scene.object_names if n != name)
+
+
+def _grasp(scene: Scene, name: str, cfg: ExpertConfig) -> tuple[np.ndarray, float, float]:
+    """Travel above the props to the prop ``name``, turn to its grasp axis, descend, close."""
+    tcp, yaw, opening = scene.tcp_pos(), scene.tcp_yaw(), scene.opening()
+    vertices = scene.object_vertices(name)
+    plan = plan_grasp(vertices, scene.object_com(name), yaw, cfg)
+    centre = np.clip(plan.centre, WORKSPACE_LOW[:2], WORKSPACE_HIGH[:2])
+    grasp_z = grasp_height(vertices, cfg)
+    hover_z = max(grasp_z + cfg.approach_height, float(vertices[:, 2].max()) + 0.03)
+    travel_z = max(hover_z, _others_high(scene, name) + 0.03)
+    yaw_err = plan.yaw - yaw
+    xy_err = float(np.linalg.norm(centre - tcp[:2]))
+    closing = opening < min(plan.width + 0.012, MAX_OPENING - 0.004)
+    # Hysteresis from the state itself: a gripper already closing keeps closing nearby.
+    scale = 2.5 if closing else 1.0
+    at_grasp = (xy_err < cfg.xy_gate * scale and abs(yaw_err) < cfg.yaw_gate * scale
+                and abs(tcp[2] - grasp_z) < cfg.z_gate * scale)
+    missed = opening < 0.005 or scene.grasped_object() is not None
+    wz = _yaw_rate(yaw_err, cfg)
+    if at_grasp and not missed:
+        return np.array([centre[0], centre[1], grasp_z]), wz, CLOSE
+    aligned = xy_err < cfg.xy_gate and abs(yaw_err) < cfg.yaw_gate
+    if closing:
+        target = tcp  # wait for the fingers to open
+    elif aligned:
+        target = np.array([centre[0], centre[1], grasp_z])
+    elif xy_err > 0.02:  # travel above every prop, rising first
+        xy = centre if tcp[2] >= travel_z - 0.01 else tcp[:2]
+        target = np.array([xy[0], xy[1], travel_z])
+    else:
+        target = np.array([centre[0], centre[1], hover_z])
+    return target, wz, OPEN
 
 
 @register_teacher("scripted")
 class ScriptedExpert(Teacher):
-    """Privileged scripted expert for any colour pair (reads the simulator state)."""
+    """Privileged scripted expert for any colour pair or lift (reads the simulator state)."""
 
     name = "scripted"
     trained_task = None
@@ -254,15 +284,15 @@ class ScriptedExpert(Teacher):
     def __init__(self, config: ExpertConfig | None = None) -> None:
         self.config = config or ExpertConfig()
         self._env: RGBStackingEnv | None = None
-        self._task = StackTask()
+        self._task: Task = StackTask()
 
     def bind(self, env: RGBStackingEnv) -> None:
         self._env = env.unwrapped
 
-    def reset(self, task: StackTask) -> None:
+    def reset(self, task: Task) -> None:
         self._task = task
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         if self._env is None or self._env.scene is None:
             raise RuntimeError("the scripted expert needs bind(env) and env.reset() before act()")
-        return expert_action(self._env.scene, self._task, self.config)
+        return expert_action(self._env.scene, self._task, self.config, self._env.rest_height)
