@@ -26,6 +26,7 @@ from de_distill.sim.env import CONDITIONS, EnvConfig
 from de_distill.sim.objects import OBJECT_SETS, check_object_set
 from de_distill.sim.seeds import EVAL_SEED
 from de_distill.sim.task import ALL_PAIRS, StackTask
+from de_distill.sim.tasks import parse_task
 
 
 def _checked_list(value: str, check: Callable[[str], str], what: str,
@@ -49,9 +50,9 @@ def _pairs(value: str) -> tuple[str, ...]:
         return tuple(p.name for p in ALL_PAIRS)
     names = [p for p in value.split(",") if p.strip()]
     if not names:
-        raise argparse.ArgumentTypeError("empty pair list; write e.g. red-on-blue,green-on-red")
+        raise argparse.ArgumentTypeError("empty task list; write e.g. red-on-blue,lift-green")
     try:
-        return tuple(StackTask.parse(p).name for p in names)
+        return tuple(parse_task(p).name for p in names)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
@@ -119,8 +120,8 @@ def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes
     p.add_argument("--sets", type=_sets, default=_sets(sets),
                    help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
     p.add_argument("--pairs", type=_pairs, default=_pairs(pairs),
-                   help=f"comma-separated TOP-on-BOTTOM pairs, or 'all' for the six "
-                        f"(default: {pairs})")
+                   help=f"comma-separated tasks: TOP-on-BOTTOM pairs and lift-OBJECT lifts, or "
+                        f"'all' for the six pairs (default: {pairs})")
     p.add_argument("--episodes", type=_positive, default=episodes, help="episodes per cell")
     _add_max_steps_flag(p)
     p.add_argument("--workers", type=_positive, default=1, help="parallel processes")

@@ -9,7 +9,7 @@ from de_distill.eval.report import comparison_plot, heatmaps, slug, write_result
 from de_distill.eval.sweep import CellResult, SweepConfig, make_env, run_sweep
 from de_distill.eval.video import rollout_video
 from de_distill.locking import writes_output
-from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import parse_task
 from de_distill.teachers import make_teacher
 
 
@@ -30,6 +30,6 @@ def evaluate(cfg: SweepConfig, videos: int) -> list[CellResult]:
             policy.bind(env)
             for pair in cfg.columns[:videos]:
                 rollout_video(out / "videos" / f"{slug(policy_spec)}_{pair}.mp4", env, policy,
-                              StackTask.parse(pair), seed=cfg.seed)
+                              parse_task(pair), seed=cfg.seed)
             env.close()
     return results

@@ -52,8 +52,19 @@ def slug(policy: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in policy)[-60:]
 
 
+def rate_grid(cells: list[CellResult]) -> np.ndarray:
+    """Success rates as a top x bottom colour grid (NaN: not run), ``lift-X`` at (X, X)."""
+    grid = np.full((len(COLOURS), len(COLOURS)), np.nan)
+    for c in cells:
+        top, _, bottom = c.pair.removeprefix("lift-").partition("-on-")
+        if {top, bottom or top} <= set(COLOURS):  # not the four-objects prop
+            grid[COLOURS.index(top), COLOURS.index(bottom or top)] = c.rate
+    return grid
+
+
 def heatmaps(out: Path, results: list[CellResult]) -> list[Path]:
-    """Per policy, top colour x bottom colour success, one panel per set."""
+    """Per policy, top colour x bottom colour success, one panel per set; lifts (``lift-X``)
+    on the diagonal, which no pair occupies."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -61,17 +72,14 @@ def heatmaps(out: Path, results: list[CellResult]) -> list[Path]:
 
     paths = []
     for policy in dict.fromkeys(c.policy for c in results):
-        mine = [c for c in results if c.policy == policy and "-on-" in c.pair]
+        mine = [c for c in results if c.policy == policy
+                and ("-on-" in c.pair or c.pair.startswith("lift-"))]
         sets = list(dict.fromkeys(c.object_set for c in mine))
         if not sets:
             continue
         fig, axes = plt.subplots(1, len(sets), figsize=(2.6 * len(sets), 2.8), squeeze=False)
         for ax, object_set in zip(axes[0], sets, strict=True):
-            grid = np.full((3, 3), np.nan)
-            for c in mine:
-                if c.object_set == object_set:
-                    top, bottom = c.pair.split("-on-")
-                    grid[COLOURS.index(top), COLOURS.index(bottom)] = c.rate
+            grid = rate_grid([c for c in mine if c.object_set == object_set])
             ax.imshow(grid, vmin=0, vmax=1, cmap="viridis")
             for (i, j), v in np.ndenumerate(grid):
                 if not np.isnan(v):
@@ -81,7 +89,8 @@ def heatmaps(out: Path, results: list[CellResult]) -> list[Path]:
             ax.set_yticks(range(3), COLOURS, fontsize=7)
             ax.set_title(object_set, fontsize=9)
             ax.set_xlabel("bottom", fontsize=7)
-            ax.set_ylabel("top", fontsize=7)
+            ax.set_ylabel("top (diagonal: lift)" if any(c.pair.startswith("lift-") for c in mine)
+                          else "top", fontsize=7)
         # the full policy name, wrapped to the figure's width (checkpoint:PATH can be long)
         fig.suptitle(textwrap.fill(policy, max(24, int(12 * fig.get_figwidth()))), fontsize=9)
         fig.tight_layout()

@@ -32,7 +32,7 @@ from de_distill.parallel import make_pool
 from de_distill.sim.env import RGBStackingEnv, check_condition
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.seeds import EVAL_SEED
-from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import parse_task
 from de_distill.teachers import make_teacher
 from de_distill.teachers.program_rollout import make_program_env, run_program
 from de_distill.teachers.rollout import run_episode
@@ -47,7 +47,8 @@ class SweepConfig:
     sets: tuple[str, ...] = ("cubes",)
     """Object sets."""
     pairs: tuple[str, ...] = ("red-on-blue",)
-    """Colour pairs as ``TOP-on-BOTTOM`` (ignored when ``program`` is set)."""
+    """Tasks: colour pairs as ``TOP-on-BOTTOM``, lifts as ``lift-OBJECT`` (ignored when
+    ``program`` is set)."""
     episodes: int = 10
     """Episodes per cell."""
     seed: int = EVAL_SEED
@@ -80,7 +81,7 @@ class SweepConfig:
             raise ValueError(f"--max-steps {self.max_steps}: give a positive number of steps "
                              "(or 0 for the default)")
         for pair in self.pairs:
-            StackTask.parse(pair)
+            parse_task(pair)
         for name in self.sets:
             check_object_set(name)
         for policy in self.policies:
@@ -93,7 +94,7 @@ class SweepConfig:
 
     @property
     def columns(self) -> tuple[str, ...]:
-        return (self.program,) if self.program else tuple(StackTask.parse(p).name
+        return (self.program,) if self.program else tuple(parse_task(p).name
                                                           for p in self.pairs)
 
 
@@ -211,7 +212,7 @@ def run_cell(cfg: SweepConfig, policy_spec: str, object_set: str, pair: str) -> 
             steps += r.steps
             failures.update([r.failure] if r.failure else [])
         else:
-            r = run_episode(env, policy, seed=cfg.seed + i, task=StackTask.parse(pair))
+            r = run_episode(env, policy, seed=cfg.seed + i, task=parse_task(pair))
             successes += r.success
             returns += r.episode_return
             steps += r.steps

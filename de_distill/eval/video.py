@@ -9,7 +9,7 @@ import numpy as np
 from de_distill.datasets.episode_writer import encode_video
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
-from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import Task
 from de_distill.teachers.base import Teacher
 from de_distill.teachers.rollout import act_checked
 
@@ -31,7 +31,7 @@ def write_mp4(path: str | Path, frames: list[np.ndarray], fps: int = 20) -> Path
     return path
 
 
-def rollout_video(path: Path, env: RGBStackingEnv, policy: Teacher, task: StackTask,
+def rollout_video(path: Path, env: RGBStackingEnv, policy: Teacher, task: Task,
                   seed: int, scale: int = 2) -> tuple[Path, bool]:
     """One episode: top row the cameras' RGB, bottom row the policy's inputs (if it has a
     dispatcher). Returns the file and whether the episode succeeded."""

@@ -68,6 +68,20 @@ def test_tiny_eval_writes_every_output(tmp_path, capsys):
     assert "| scripted | cubes |" in capsys.readouterr().out
 
 
+def test_lift_tasks_sweep_beside_pairs(tmp_path, capsys):
+    """`--pairs` takes lifts beside pairs; each lift cell is the expert lifting that object."""
+    out = tmp_path / "eval"
+    assert main(["eval", "--policy", "scripted", "--pairs", "lift-green,red-on-blue,lift-blue",
+                 "--episodes", "3", "--videos", "0", "--out", str(out)]) == 0
+    results = {r["pair"]: r for r in json.loads((out / "results.json").read_text())}
+    assert list(results) == ["lift-green", "red-on-blue", "lift-blue"]
+    lifts = [results[p] for p in ("lift-green", "lift-blue")]
+    assert sum(r["successes"] for r in lifts) >= 4  # 6 episodes, a margin below the expert's
+    assert all(r["mean_steps"] < 200 for r in lifts)  # lifts end on success, well before 400
+    assert (out / "heatmap_scripted.png").stat().st_size > 0
+    assert "lift-green" in capsys.readouterr().out
+
+
 def test_resume_skips_finished_cells_and_seeds_repeat(tmp_path):
     cfg = SweepConfig(sets=("cubes",), pairs=("red-on-blue", "blue-on-green"), episodes=2,
                       out=str(tmp_path))
@@ -168,6 +182,7 @@ def test_condition_cells(tmp_path):
 @pytest.mark.parametrize("argv,flag", [
     (["eval", "--sets", "cubes,set7"], "--sets"),
     (["eval", "--pairs", "red-on-red"], "--pairs"),
+    (["eval", "--pairs", "lift-purple"], "--pairs"),
     (["eval", "--episodes", "0"], "--episodes"),
     (["eval", "--max-steps", "0"], "--max-steps"),
     (["eval", "--workers", "x"], "--workers"),
