@@ -25,7 +25,7 @@ from de_distill.distill.choices import (
 from de_distill.sim.env import CONDITIONS, EnvConfig
 from de_distill.sim.objects import OBJECT_SETS, check_object_set
 from de_distill.sim.seeds import EVAL_SEED
-from de_distill.sim.task import ALL_PAIRS, StackTask
+from de_distill.sim.task import ALL_PAIRS
 from de_distill.sim.tasks import parse_task
 
 
@@ -73,7 +73,7 @@ def _fraction(value: str) -> float:
 
 def _task(value: str) -> str:
     try:
-        return StackTask.parse(value).text
+        return parse_task(value).text
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
@@ -220,7 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="scripted | pretrained | lerobot:PATH | plugin:MODULE:FACTORY")
     co.add_argument("--sets", type=_sets, default=_sets("cubes"),
                     help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
-    co.add_argument("--task", type=_task, default="stack red on blue", help="task for the teacher")
+    co.add_argument("--task", type=_task, default="stack red on blue",
+                    help="task for the teacher: a stack (red-on-blue) or a lift (lift-red)")
     co.add_argument("--episodes", type=_positive, default=10, help="episodes to keep")
     co.add_argument("--out", type=Path, required=True, help="output dataset directory")
     co.add_argument("--images", action="store_true", help="lossless PNG images instead of video")

@@ -31,7 +31,7 @@ from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.seeds import COLLECT_SEED
-from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import parse_task
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import act_checked
 
@@ -78,7 +78,7 @@ class CollectConfig:
             raise ValueError("--episodes must be at least 1")
         for s in self.sets:
             check_object_set(s)
-        StackTask.parse(self.task)
+        parse_task(self.task)
         make_teacher(self.teacher)  # unknown specs fail before any process starts
 
 
@@ -102,7 +102,7 @@ def rollout_attempt(cfg: CollectConfig, attempt: int) -> tuple[EpisodeMeta, dict
         if "torch" in sys.modules:  # a policy teacher: batch-1 inference, more threads contend
             sys.modules["torch"].set_num_threads(1)
     teacher.bind(env)
-    task = StackTask.parse(cfg.task)
+    task = parse_task(cfg.task)
     seed = cfg.seed + attempt
     obs, info = env.reset(seed=seed, options={"task": task})
     teacher.reset(task)

@@ -40,7 +40,7 @@ from de_distill.locking import writes_output
 from de_distill.resume import report_run_complete
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.seeds import dagger_seed
-from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import parse_task
 
 
 @dataclass
@@ -150,7 +150,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     if cfg.backend:
         settings["backend"] = cfg.backend
     source = meta.get("source") or meta
-    task = StackTask.parse(settings["trained_task"])
+    task = parse_task(settings["trained_task"])
     sets = cfg.eval_sets or tuple(source.get("sets", ("cubes",)))
     config_cls, policy_cls = ARCHITECTURES[cfg.arch]
     cameras = tuple(c for c in CAMERA_NAMES if camera_key(c) in dataset.meta.features)

@@ -7,12 +7,12 @@ import numpy as np
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.policy_teacher import StudentTeacher
 from de_distill.sim.env import RGBStackingEnv
-from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import Task
 from de_distill.teachers import make_teacher
 
 
 def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...],
-                 task: StackTask, episodes: int,
+                 task: Task, episodes: int,
                  seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """``episodes`` student episodes over ``sets`` (seeds from ``seed``): the student's views
     uint8 (n, cams, H, W, 3), states and the teacher's actions, and the student's success

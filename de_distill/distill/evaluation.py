@@ -11,12 +11,12 @@ from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.policy_teacher import StudentTeacher
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.seeds import FINETUNE_SELECTION_SEED, SELECTION_SEED
-from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import Task, parse_task
 from de_distill.teachers.program_rollout import make_program_env, run_program
 from de_distill.teachers.rollout import run_episode
 
 
-def evaluate(policy: ExecutorPolicy, sets: tuple[str, ...], task: StackTask, episodes: int,
+def evaluate(policy: ExecutorPolicy, sets: tuple[str, ...], task: Task, episodes: int,
              seed: int = SELECTION_SEED, max_steps: int = 400) -> dict[str, float]:
     """Closed-loop success rate per set, episodes of at most ``max_steps`` (seeds disjoint
     from collection seeds)."""
@@ -38,7 +38,7 @@ def evaluate_pairs(policy: ExecutorPolicy, pairs: tuple[str, ...], sets: tuple[s
                    episodes: int, seed: int = FINETUNE_SELECTION_SEED,
                    max_steps: int = 400) -> dict[str, dict[str, float]]:
     """Fine-tuning's closed-loop checks: success per pair and set."""
-    return {pair: evaluate(policy, sets, StackTask.parse(pair), episodes, seed=seed,
+    return {pair: evaluate(policy, sets, parse_task(pair), episodes, seed=seed,
                            max_steps=max_steps)
             for pair in pairs}
 

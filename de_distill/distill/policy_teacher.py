@@ -10,7 +10,7 @@ import torch
 from de_distill.dispatcher import Dispatcher, make_segmenter, scene_dispatcher
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.sim.env import RGBStackingEnv
-from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import Task, parse_task
 from de_distill.teachers.base import Teacher
 
 PRETRAINED_DIR = Path(__file__).resolve().parent.parent / "teachers" / "weights" / \
@@ -29,7 +29,7 @@ class StudentTeacher(Teacher):
         self.policy = policy.eval()
         cfg = policy.config
         self.name = cfg.type
-        self.trained_task = StackTask.parse(cfg.trained_task)
+        self.trained_task = parse_task(cfg.trained_task)
         self.backend = backend or cfg.backend
         self.uses_dispatcher = cfg.representation != "rgb"
         self._env: RGBStackingEnv | None = None
@@ -38,7 +38,7 @@ class StudentTeacher(Teacher):
     def bind(self, env: RGBStackingEnv) -> None:
         self._env = env.unwrapped
 
-    def reset(self, task: StackTask) -> None:
+    def reset(self, task: Task) -> None:
         self.policy.reset()
         if not self.uses_dispatcher:
             return

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from de_distill.datasets.recording import read_metadata
 from de_distill.distill.configuration_executor import ExecutorConfig
-from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import parse_task
 
 
 def views_settings(root: str | Path, arch: str, flag: str) -> dict:
@@ -21,7 +21,7 @@ def views_settings(root: str | Path, arch: str, flag: str) -> dict:
     if (arch == "executor") == (representation == "rgb"):
         needs = "dispatcher views (de-distill render)" if arch == "executor" else "raw RGB"
         raise ValueError(f"{flag} needs {needs}; {root} holds {representation!r} images")
-    settings = {"trained_task": StackTask.parse(source.get("task", "stack red on blue")).text}
+    settings = {"trained_task": parse_task(source.get("task", "stack red on blue")).text}
     if arch == "executor":
         settings |= {"representation": representation, "backend": meta.get("backend", "sim"),
                      "edge_method": meta.get("edges", "canny")}

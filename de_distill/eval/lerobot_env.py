@@ -28,7 +28,7 @@ from de_distill.dispatcher.segmentation import SEGMENTERS
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import STATE_NAMES, RGBStackingEnv, check_condition
 from de_distill.sim.objects import check_object_set
-from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import parse_task
 
 RGB = "rgb"
 """``representation`` for the cameras' own images (a monolithic policy)."""
@@ -42,7 +42,8 @@ def _check(representation: str, backend: str) -> None:
 
 
 class LeRobotStackingEnv(gym.Env):
-    """One pair's stacking episodes with LeRobot's observation and info keys."""
+    """One task's episodes (a pair's stacking or a lift) with LeRobot's observation and info
+    keys."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
@@ -52,7 +53,7 @@ class LeRobotStackingEnv(gym.Env):
                  cameras: tuple[str, ...] = CAMERA_NAMES, max_steps: int = 400,
                  render_mode: str = "rgb_array") -> None:
         _check(representation, backend)
-        self.pair = StackTask.parse(task)
+        self.pair = parse_task(task)
         self.task = self.task_description = self.pair.text
         self.representation, self.backend = representation, backend
         self.edge_method = check_edge_method(edge_method)
@@ -128,7 +129,7 @@ class RGBStackingEnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        StackTask.parse(self.task or "")
+        parse_task(self.task or "")
         check_object_set(self.object_set)
         check_condition(self.condition)
         check_edge_method(self.edge_method)

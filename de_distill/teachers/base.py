@@ -12,6 +12,7 @@ import numpy as np
 
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import Task
 
 
 class Teacher(abc.ABC):
@@ -19,14 +20,14 @@ class Teacher(abc.ABC):
 
     name: str = "teacher"
     """Short name recorded in datasets and tables."""
-    trained_task: StackTask | None = StackTask("red", "blue")
+    trained_task: Task | None = StackTask("red", "blue")
     """The task this teacher was trained for (``None``: any task)."""
 
     def bind(self, env: RGBStackingEnv) -> None:  # noqa: B027 - optional hook
         """Attach to the environment the teacher will act in (privileged teachers use it)."""
 
     @abc.abstractmethod
-    def reset(self, task: StackTask) -> None:
+    def reset(self, task: Task) -> None:
         """Start a new episode of ``task``."""
 
     @abc.abstractmethod

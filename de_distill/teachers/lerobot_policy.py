@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from de_distill.sim.task import StackTask
+from de_distill.sim.tasks import Task
 from de_distill.teachers.base import LOADERS, Teacher
 
 IMAGE_PREFIX = "observation.images."
@@ -61,9 +62,9 @@ class LeRobotPolicyTeacher(Teacher):
         self.device = device
         self.name = f"lerobot:{self.config.type}"
         self.trained_task = None
-        self._task = StackTask()
+        self._task: Task = StackTask()
 
-    def reset(self, task: StackTask) -> None:
+    def reset(self, task: Task) -> None:
         self._task = task
         self.policy.reset()
 
