@@ -36,6 +36,7 @@ from de_distill.sim.tasks import parse_task
 from de_distill.teachers import make_teacher
 from de_distill.teachers.program_rollout import make_program_env, run_program
 from de_distill.teachers.rollout import run_episode
+from de_distill.teachers.skills import parse_skills
 
 
 @dataclass
@@ -145,7 +146,12 @@ def weights_digest(spec: str) -> str:
     directory (``pretrained``, ``checkpoint:PATH``, ``lerobot:PATH``, ...); "" otherwise.
     A cached cell counts only for the files it was measured with: a checkpoint re-trained or
     fine-tuned in place is evaluated again."""
-    _, prefixed, target = spec.partition(":")
+    kind, prefixed, target = spec.partition(":")
+    if kind == "skills":  # one executor per skill: the digest of all of them
+        parts = [weights_digest(part) for part in parse_skills(target).values()]
+        if not any(parts):
+            return ""
+        return hashlib.sha256("".join(parts).encode()).hexdigest()[:16]
     if spec == "pretrained":
         from de_distill.distill.policy_teacher import PRETRAINED_DIR as root
     else:

@@ -10,6 +10,13 @@ from de_distill.sim.task import StackTask, is_stacked, stage_rewards
 
 Task = StackTask | LiftTask
 """A task of the environment: the objects it names and what counts as done."""
+SKILLS: tuple[str, ...] = ("stack", "lift")
+"""The skill (the executor's verb) of each kind of task."""
+
+
+def task_skill(task: Task) -> str:
+    """The skill ``task`` needs: ``stack`` or ``lift``."""
+    return "lift" if isinstance(task, LiftTask) else "stack"
 
 
 def parse_task(spec: str | tuple[str, ...] | Task) -> Task:

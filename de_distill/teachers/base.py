@@ -111,7 +111,8 @@ def make_teacher(spec: str, **kwargs: Any) -> Teacher:
         names = sorted({*TEACHERS, *BUILT_IN_TEACHERS,
                         *(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))})
         raise ValueError(f"unknown teacher {spec!r}; choose from {', '.join(names)}, "
-                         "lerobot:PATH, checkpoint:PATH, plugin:MODULE:FACTORY")
+                         "lerobot:PATH, checkpoint:PATH, plugin:MODULE:FACTORY, "
+                         "skills:SKILL=SPEC,...")
     return factory(**kwargs)
 
 
