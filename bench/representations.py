@@ -29,7 +29,7 @@ from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.dispatcher.representations import REPRESENTATIONS
 from de_distill.distill.bc import TrainConfig, train
 from de_distill.eval.demo import DemoConfig
-from de_distill.eval.report import comparison_plot, markdown_table, write_results
+from de_distill.eval.report import comparison_plot, markdown_table, pooled_rate, write_results
 from de_distill.eval.sweep import SweepConfig, run_sweep
 
 SEEN = "red-on-blue"
@@ -91,10 +91,8 @@ def main() -> None:
         cells = [c for c in results if c.policy == spec]
         seen = [c for c in cells if c.pair == SEEN]
         unseen = [c for c in cells if c.pair != SEEN]
-        summary[name] = {
-            "seen": sum(c.successes for c in seen) / max(sum(c.episodes for c in seen), 1),
-            "unseen": sum(c.successes for c in unseen) / max(sum(c.episodes for c in unseen), 1),
-            "episodes": sum(c.episodes for c in cells)}
+        summary[name] = {"seen": pooled_rate(seen), "unseen": pooled_rate(unseen),
+                         "episodes": sum(c.episodes for c in cells)}
     print(markdown_table(results))
     print(json.dumps({"cells": [c.to_dict() for c in results], "summary": summary,
                       "wall_min": round((time.time() - start) / 60, 1)}))

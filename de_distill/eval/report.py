@@ -13,6 +13,12 @@ from de_distill.eval.sweep import CellResult
 from de_distill.sim.objects import COLOURS
 
 
+def pooled_rate(cells: list[CellResult]) -> float:
+    """Successes over episodes of several cells (0 for none): every episode weighs the same."""
+    episodes = sum(c.episodes for c in cells)
+    return sum(c.successes for c in cells) / episodes if episodes else 0.0
+
+
 def markdown_table(results: list[CellResult]) -> str:
     """One row per (policy, set), one column per pair: ``rate% (successes/episodes)``."""
     pairs = list(dict.fromkeys(c.pair for c in results))
