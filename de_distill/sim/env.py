@@ -10,19 +10,17 @@ import mujoco
 import numpy as np
 
 from de_distill.sim.arena import (
-    BASKET_CENTRE,
     CAMERA_NAMES,
     FINGER_TRAVEL,
     MAX_OPENING,
     SceneLayout,
-    prop_rgba,
 )
 from de_distill.sim.backgrounds import PLAIN, Background, draw_background
+from de_distill.sim.initial_state import build_stack, sample_initial_state
 from de_distill.sim.lift import LiftTask
 from de_distill.sim.objects import (
     COLOURS,
     EXTRA_PROP,
-    RGBA,
     check_object_set,
     draw_objects,
     object_spec,
@@ -45,7 +43,6 @@ def check_condition(condition: str) -> str:
     return condition
 
 
-FLOOR_HEIGHT = float(BASKET_CENTRE[2])
 WORKSPACE_CENTRE = np.array([0.6, 0.0, 0.1698])
 WORKSPACE_SIZE = np.array([0.25, 0.25, 0.2])
 """The benchmark's TCP box (full extents, m)."""
@@ -162,57 +159,6 @@ class RGBStackingEnv(gym.Env):
             self.scene = Scene(layout, self.config.image_size)
         return self.scene
 
-    def _sample_initial_state(self, scene: Scene, rng: np.random.Generator) -> None:
-        m, d = scene.model, scene.data
-        mujoco.mj_resetData(m, d)
-        hand = np.array([rng.uniform(0.5, 0.7), rng.uniform(-0.14, 0.14),
-                         rng.uniform(0.22, WORKSPACE_HIGH[2])])
-        scene.set_hand_pose(hand, rng.uniform(-np.pi / 4, np.pi / 4))
-        placed: list[tuple[np.ndarray, float]] = []
-        for name in scene.object_names:
-            quat = _uniform_quaternion(rng)
-            scene.set_object_pose(name, np.zeros(3), quat)
-            mujoco.mj_kinematics(m, d)
-            verts = scene.object_vertices(name) - scene.object_pos(name)
-            radius = float(np.linalg.norm(verts[:, :2], axis=1).max())
-            lift = 0.0
-            for _ in range(200):
-                xy = np.array([rng.uniform(0.5, 0.7), rng.uniform(-0.1, 0.1)])
-                if all(np.linalg.norm(xy - p) > radius + r + 0.005 for p, r in placed):
-                    break
-            else:  # no free spot: drop it from above the others
-                lift = 0.08 * len(placed)
-            placed.append((xy, radius))
-            z = FLOOR_HEIGHT + 0.005 - verts[:, 2].min() + lift
-            scene.set_object_pose(name, np.array([xy[0], xy[1], z]), quat)
-        for name in scene.object_names:
-            recolor = self.config.condition == "recolor" and name in self.task.distractors
-            m.geom_rgba[scene.object_geom[name]] = RGBA["yellow"] if recolor else prop_rgba(name)
-        d.ctrl[:] = 0.0
-        mujoco.mj_forward(m, d)
-        self._settle(scene)
-
-    def _settle(self, scene: Scene) -> None:
-        """Let the props come to rest, the gripper held in place."""
-        m, d = scene.model, scene.data
-        mujoco.mj_forward(m, d)
-        chunk = 20
-        for _ in range(int(self.config.settle_time / m.opt.timestep) // chunk):
-            mujoco.mj_step(m, d, nstep=chunk)
-            if max(scene.object_speed(n) for n in scene.object_names) < 1e-2:
-                break
-        mujoco.mj_forward(m, d)
-
-    def _build_stack(self, scene: Scene, stack: StackTask) -> None:
-        """Put ``stack.top``, in the pose it rests in, centred on ``stack.bottom``; settle."""
-        top, bottom = scene.object_vertices(stack.top), scene.object_vertices(stack.bottom)
-        xyz = scene.object_pos(stack.top)
-        xyz[:2] = bottom[:, :2].mean(0) + xyz[:2] - top[:, :2].mean(0)
-        xyz[2] += bottom[:, 2].max() - top[:, 2].min() + 0.002
-        adr = scene.object_qpos[stack.top]
-        scene.set_object_pose(stack.top, xyz, scene.data.qpos[adr + 3: adr + 7].copy())
-        self._settle(scene)
-
     # --- gym API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -230,10 +176,12 @@ class RGBStackingEnv(gym.Env):
             raise ValueError(f"unknown reset options {sorted(options)}; use task, object_set, "
                              "condition, stacked")
         scene = self._ensure_scene(self._layout(self.np_random))
-        self._sample_initial_state(scene, self.np_random)
+        recolored = self.task.distractors if self.config.condition == "recolor" else ()
+        sample_initial_state(scene, self.np_random, hand_high=float(WORKSPACE_HIGH[2]),
+                             recolored=recolored, settle_time=self.config.settle_time)
         for stack in stacks:
             self._check_task_objects(stack, scene.object_names)
-            self._build_stack(scene, stack)
+            build_stack(scene, stack.top, stack.bottom, self.config.settle_time)
         self._steps = 0
         self._held = 0
         self._rest_height = self._task_rest_height()
@@ -348,8 +296,3 @@ class RGBStackingEnv(gym.Env):
             "stages": stages,
             "step": self._steps,
         }
-
-
-def _uniform_quaternion(rng: np.random.Generator) -> np.ndarray:
-    q = rng.normal(size=4)
-    return q / np.linalg.norm(q)
