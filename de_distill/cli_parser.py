@@ -25,7 +25,7 @@ from de_distill.distill.choices import (
 from de_distill.sim.env import CONDITIONS, EnvConfig
 from de_distill.sim.objects import OBJECT_SETS, check_object_set
 from de_distill.sim.seeds import EVAL_SEED
-from de_distill.sim.task import ALL_PAIRS
+from de_distill.sim.task import ALL_PAIRS, StackTask
 from de_distill.sim.tasks import parse_task
 
 
@@ -55,6 +55,11 @@ def _pairs(value: str) -> tuple[str, ...]:
         return tuple(parse_task(p).name for p in names)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _stacks(value: str) -> tuple[str, ...]:
+    return _checked_list(value, lambda p: StackTask.parse(p).name, "stack",
+                         (p.name for p in ALL_PAIRS))
 
 
 def _programs(value: str) -> tuple[str, ...]:
@@ -222,6 +227,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
     co.add_argument("--task", type=_task, default="stack red on blue",
                     help="task for the teacher: a stack (red-on-blue) or a lift (lift-red)")
+    co.add_argument("--stacked", type=_stacks, default=(),
+                    help="stacks built into every episode's start, TOP-on-BOTTOM in order (a "
+                         "program's switch point: --stacked red-on-blue --task green-on-red)")
+    co.add_argument("--condition", choices=CONDITIONS, default="none",
+                    help="scene variation (four-objects: the magenta cube two towers use)")
     co.add_argument("--episodes", type=_positive, default=10, help="episodes to keep")
     co.add_argument("--out", type=Path, required=True, help="output dataset directory")
     co.add_argument("--images", action="store_true", help="lossless PNG images instead of video")

@@ -31,6 +31,7 @@ from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.seeds import COLLECT_SEED
+from de_distill.sim.task import StackTask
 from de_distill.sim.tasks import parse_task
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import act_checked
@@ -48,6 +49,12 @@ class CollectConfig:
     """Object sets; attempt ``a`` uses ``sets[a % len(sets)]``."""
     task: str = "stack red on blue"
     """Task the teacher is asked to do."""
+    stacked: tuple[str, ...] = ()
+    """Stacks built into every episode's initial state, ``TOP-on-BOTTOM`` in order: a
+    program's switch point (``stacked=("red-on-blue",)`` with task ``green-on-red`` is the
+    second call of a triple stack)."""
+    condition: str = "none"
+    """Scene variation (``four-objects`` adds the magenta cube that two towers use)."""
     episodes: int = 10
     """Episodes to keep."""
     seed: int = COLLECT_SEED
@@ -79,32 +86,44 @@ class CollectConfig:
         for s in self.sets:
             check_object_set(s)
         parse_task(self.task)
+        # One reset checks the condition, the stacks and that the scene holds their objects.
+        RGBStackingEnv(object_set=self.sets[0], render_images=False,
+                       condition=self.condition).reset(seed=self.seed, options=_options(self))
         make_teacher(self.teacher)  # unknown specs fail before any process starts
 
 
-FINISHED_SETTINGS = ("teacher", "sets", "task", "episodes", "seed", "successful_only")
+FINISHED_SETTINGS = ("teacher", "sets", "task", "stacked", "condition", "episodes", "seed",
+                     "successful_only")
 """What a finished dataset must have been collected with for ``--resume`` to accept it."""
 
 _WORKER_ENVS: dict[tuple, RGBStackingEnv] = {}
+
+
+def _options(cfg: CollectConfig) -> dict:
+    """Every episode's reset options: the task and the stacks built into its start."""
+    return {"task": parse_task(cfg.task),
+            "stacked": [StackTask.parse(pair).objects for pair in cfg.stacked]}
+
 _WORKER_TEACHERS: dict[str, object] = {}
 
 
 def rollout_attempt(cfg: CollectConfig, attempt: int) -> tuple[EpisodeMeta, dict | None]:
     """Roll out one attempt in a worker: its metadata, and its frames if they are kept."""
     object_set = cfg.sets[attempt % len(cfg.sets)]
-    key = (object_set, cfg.image_size)
+    key = (object_set, cfg.image_size, cfg.condition)
     env = _WORKER_ENVS.get(key)
     if env is None:
-        env = _WORKER_ENVS[key] = RGBStackingEnv(object_set=object_set, image_size=cfg.image_size)
+        env = _WORKER_ENVS[key] = RGBStackingEnv(object_set=object_set, image_size=cfg.image_size,
+                                                 condition=cfg.condition)
     teacher = _WORKER_TEACHERS.get(cfg.teacher)
     if teacher is None:
         teacher = _WORKER_TEACHERS[cfg.teacher] = make_teacher(cfg.teacher)
         if "torch" in sys.modules:  # a policy teacher: batch-1 inference, more threads contend
             sys.modules["torch"].set_num_threads(1)
     teacher.bind(env)
-    task = parse_task(cfg.task)
-    seed = cfg.seed + attempt
-    obs, info = env.reset(seed=seed, options={"task": task})
+    options = _options(cfg)
+    task, seed = options["task"], cfg.seed + attempt
+    obs, info = env.reset(seed=seed, options=options)
     teacher.reset(task)
     rows: dict[str, list] = {k: [] for k in (STATE, PHYSICS, ACTION, REWARD, SUCCESS, DONE)}
     rows.update({camera_key(c): [] for c in CAMERA_NAMES})
@@ -153,7 +172,7 @@ def _check_resume(cfg: CollectConfig, staging: Staging) -> None:
     saved = staging.root / "config.json"
     mine = {k: v for k, v in asdict(cfg).items()
             if k not in ("workers", "ray", "episodes", "extra", "resume", "max_attempts")}
-    mine["sets"] = list(mine["sets"])
+    mine["sets"], mine["stacked"] = list(mine["sets"]), list(mine["stacked"])
     if saved.exists():
         theirs = json.loads(saved.read_text())
         diff = sorted(k for k in mine if theirs.get(k) != mine[k])
@@ -189,7 +208,8 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
                               "--resume to continue it, or delete that directory")
     _check_resume(cfg, staging)
     done = staging.done()
-    probe = RGBStackingEnv(object_set=cfg.sets[0], image_size=cfg.image_size)
+    probe = RGBStackingEnv(object_set=cfg.sets[0], image_size=cfg.image_size,
+                           condition=cfg.condition)
     features = recording_features(list(CAMERA_NAMES), cfg.image_size,
                                   probe.scene.state_size(), cfg.use_videos)
     probe.close()
@@ -250,6 +270,7 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
         finally:
             bar.close()
     info = {"teacher": cfg.teacher, "sets": list(cfg.sets), "task": cfg.task,
+            "stacked": list(cfg.stacked), "condition": cfg.condition,
             "successful_only": cfg.successful_only, "seed": cfg.seed, "extra": cfg.extra}
     path = writer.finish(info)
     shutil.rmtree(staging.root)

@@ -17,6 +17,7 @@ from de_distill.datasets.features import ACTION, PHYSICS, camera_key
 from de_distill.datasets.recording import is_dataset, read_metadata
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.sim.task import is_stacked
 from de_distill.teachers import expert_action
 
 PLUGINS = "plugin:tests.teachers.plugin_teachers"
@@ -152,3 +153,31 @@ def test_bad_teachers_fail_in_one_line(tmp_path, capsys, teacher, message):
     err = capsys.readouterr().err.strip()
     assert message in err.splitlines()[-1] and "Traceback" not in err
     assert not is_dataset(out)
+
+
+
+def test_episodes_start_at_a_programs_switch_point(tmp_path):
+    """--stacked builds the stacks into every start: triple stack's second call, recorded."""
+    out = tmp_path / "tower"
+    assert main(["collect", "--stacked", "red-on-blue", "--task", "green-on-red",
+                 "--episodes", "1", "--images", "--out", str(out)]) == 0
+    meta = read_metadata(out)
+    assert meta["stacked"] == ["red-on-blue"] and meta["condition"] == "none"
+    first = _load(out)[0]
+    assert first["task"] == "stack green on red"
+    env = RGBStackingEnv(render_images=False)
+    env.reset(seed=0)
+    env.scene.set_state(first[PHYSICS].numpy().astype(np.float64))
+    assert is_stacked(env.scene, StackTask("red", "blue"), ignore_robot=True)
+    assert not is_stacked(env.scene, StackTask("green", "red"), ignore_robot=True)
+
+
+
+def test_bad_switch_points_fail_in_one_line(tmp_path, capsys):
+    out = tmp_path / "bad"
+    assert main(["collect", "--stacked", "magenta-on-red", "--out", str(out)]) == 2
+    assert "names magenta, which is not in this scene" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["collect", "--stacked", "red-on-red", "--out", str(out)])
+    assert exc.value.code == 2 and "cannot stack red on itself" in capsys.readouterr().err
+    assert not out.exists()
