@@ -77,6 +77,12 @@ def _publish(args: argparse.Namespace) -> str:
     return f"card: {args.dataset / 'README.md'}; pushed to {args.repo_id}"
 
 
+def _merge(args: argparse.Namespace) -> str:
+    from de_distill.datasets.merge import MergeConfig, merge
+
+    return f"dataset: {merge(MergeConfig(tuple(map(str, args.inputs)), str(args.out)))}"
+
+
 def _export(args: argparse.Namespace) -> str:
     from de_distill.datasets.hdf5 import export_hdf5
 
@@ -111,7 +117,8 @@ def _migrate(args: argparse.Namespace) -> str:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], str]] = {
     "demo": _demo, "collect": _collect, "render": _render, "train": _train,
-    "finetune": _finetune, "publish": _publish, "export": _export, "import": _import,
+    "finetune": _finetune, "merge": _merge, "publish": _publish, "export": _export,
+    "import": _import,
     "migrate": _migrate, "eval": _evaluate}
 """What each command runs; each returns the lines it prints."""
 

@@ -149,6 +149,7 @@ EXAMPLES = {
     "collect": "de-distill collect --teacher pretrained --sets cubes,set1 --episodes 50 "
                "--out data/teacher",
     "render": "de-distill render --input data/teacher --out data/views --backend color",
+    "merge": "de-distill merge data/views data/tower_views --out data/views_and_towers",
     "publish": "de-distill publish data/views --repo-id USER/rgb-stacking-views --dry-run",
     "export": "de-distill export data/teacher --format hdf5 --out teacher.hdf5",
     "import": "de-distill import teacher.hdf5 --out data/teacher_again",
@@ -260,6 +261,11 @@ def build_parser() -> argparse.ArgumentParser:
     re_.add_argument("--task", type=_any_task, default=None,
                      help="task override, e.g. 'stack green on red'")
     re_.add_argument("--owlvit-model", default="", help="OWL-ViT model directory")
+
+    me = add_command("merge", help="several datasets as one (LeRobot's merge, our metadata "
+                     "joined)")
+    me.add_argument("inputs", type=Path, nargs="+", help="dataset directories, in order")
+    me.add_argument("--out", type=Path, required=True, help="output dataset directory")
 
     pu = add_command("publish", help="validate a dataset, write its card, push it to the hub")
     pu.add_argument("dataset", type=Path, help="dataset directory")
