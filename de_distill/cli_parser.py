@@ -41,6 +41,10 @@ def _checked_list(value: str, check: Callable[[str], str], what: str,
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+SETS_HELP = (f"comma-separated object sets from {', '.join(OBJECT_SETS)}, or POOL:AXES: the "
+             "train or heldout objects deformed along those shape axes (train:3)")
+
+
 def _sets(value: str) -> tuple[str, ...]:
     return _checked_list(value, check_object_set, "set", OBJECT_SETS)
 
@@ -123,7 +127,7 @@ def _add_max_steps_flag(p: argparse.ArgumentParser) -> None:
 
 def _add_sweep_flags(p: argparse.ArgumentParser, sets: str, pairs: str, episodes: int) -> None:
     p.add_argument("--sets", type=_sets, default=_sets(sets),
-                   help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
+                   help=SETS_HELP)
     p.add_argument("--pairs", type=_pairs, default=_pairs(pairs),
                    help=f"comma-separated tasks: TOP-on-BOTTOM pairs and lift-OBJECT lifts, or "
                         f"'all' for the six pairs (default: {pairs})")
@@ -225,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--teacher", default="scripted",
                     help="scripted | pretrained | lerobot:PATH | plugin:MODULE:FACTORY")
     co.add_argument("--sets", type=_sets, default=_sets("cubes"),
-                    help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
+                    help=SETS_HELP)
     co.add_argument("--task", type=_task, default="stack red on blue",
                     help="task for the teacher: a stack (red-on-blue) or a lift (lift-red)")
     co.add_argument("--stacked", type=_stacks, default=(),
@@ -330,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated TOP-on-BOTTOM pairs, or 'all' for the six "
                          "(default: all)")
     ft.add_argument("--sets", type=_sets, default=("cubes",),
-                    help=f"comma-separated object sets from {', '.join(OBJECT_SETS)}")
+                    help=SETS_HELP)
     ft.add_argument("--num-envs", type=_positive, default=2, help="environment processes")
     ft.add_argument("--lr", type=float, default=None,
                     help="learning rate (default 1e-4 self-imitation, 3e-4 ppo)")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import importlib.util
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,7 +44,16 @@ RANDOM_SETS: dict[str, str] = {"train": "train", "heldout": "heldout"}
 """Sets that draw each colour's object per episode from an official mesh directory."""
 
 OBJECT_SETS: tuple[str, ...] = (*TEST_TRIPLETS, *RANDOM_SETS)
-"""Every object-set name the simulator accepts."""
+"""Every object-set name the simulator accepts (and ``POOL:AXES``, see :func:`shape_pool`)."""
+SHAPE_AXES: dict[str, str] = {"2": "sides", "3": "taper", "5": "shear", "6": "height",
+                              "7": "width", "8": "depth"}
+"""The deformation axes of the RGB-object family by the digit an object's id carries for each
+(``e23``: seed shape ``e`` deformed along axes 2 and 3; ``e5``: along 5 only), named by the
+parameter each mainly changes in the held-out single-axis objects."""
+SHAPE_PARAMETERS: tuple[str, ...] = ("sds", "shr", "drf", "hlw", "shx", "shy", "scx", "scy",
+                                     "scz")
+"""An object's shape parameters as its mesh file names them: sides, shrink (taper), draft,
+hollow, shear x and y, scale x, y and z (percent)."""
 
 MESH_PACKAGE = "dm-robotics-manipulation==0.10.0"
 _MESH_MODULE = "dm_robotics.manipulation.props.rgb_objects"
@@ -99,10 +109,42 @@ def object_spec(object_id: str) -> ObjectSpec:
     raise ValueError(f"unknown RGB object id {object_id!r}; ids look like 's0', 'r3', 'e23'")
 
 
+def shape_parameters(object_id: str) -> dict[str, int]:
+    """The shape parameters (``SHAPE_PARAMETERS``) of an object, read from its mesh's name."""
+    values = dict(re.findall(r"([a-z]+)(\d+)", object_spec(object_id).mesh_path.stem.split(
+        "_", 1)[1]))
+    return {key: int(values[key]) for key in SHAPE_PARAMETERS}
+
+
+def shape_pool(name: str) -> tuple[str, ...]:
+    """The object ids an object set draws from: ``train``, ``heldout``, or ``POOL:AXES`` — the
+    objects of that pool deformed along any of the axis digits (``train:3``: every training
+    object with a taper; ``heldout:56``: the held-out ones sheared or scaled)."""
+    pool, _, axes = name.partition(":")
+    if pool not in RANDOM_SETS:
+        raise ValueError(f"unknown object set {name!r}; choose from {', '.join(OBJECT_SETS)} "
+                         f"or POOL:AXES with POOL in {', '.join(RANDOM_SETS)}")
+    ids = sorted(_mesh_index(RANDOM_SETS[pool]))
+    if not axes:
+        return tuple(ids)
+    unknown = sorted(set(axes) - set(SHAPE_AXES))
+    if unknown:
+        raise ValueError(f"object set {name!r}: unknown shape axes {', '.join(unknown)}; axes "
+                         + ", ".join(f"{k} ({v})" for k, v in SHAPE_AXES.items()))
+    chosen = tuple(i for i in ids if set(re.sub(r"^[a-z]+", "", i)) & set(axes))
+    if len(chosen) < len(COLOURS):
+        raise ValueError(f"object set {name!r} holds {len(chosen)} objects; an episode needs "
+                         f"{len(COLOURS)} different ones")
+    return chosen
+
+
 def check_object_set(name: str) -> str:
     """Return ``name`` if it is a known object set, else raise naming the valid ones."""
     if name not in OBJECT_SETS:
-        raise ValueError(f"unknown object set {name!r}; choose from {', '.join(OBJECT_SETS)}")
+        if ":" not in name:
+            raise ValueError(f"unknown object set {name!r}; choose from "
+                             f"{', '.join(OBJECT_SETS)} or POOL:AXES (e.g. train:3)")
+        shape_pool(name)
     return name
 
 
@@ -112,6 +154,5 @@ def draw_objects(set_name: str, rng: np.random.Generator) -> dict[str, ObjectSpe
     if set_name in TEST_TRIPLETS:
         ids = TEST_TRIPLETS[set_name]
     else:
-        pool = sorted(_mesh_index(RANDOM_SETS[set_name]))
-        ids = tuple(rng.choice(pool, size=len(COLOURS), replace=False))
+        ids = tuple(rng.choice(shape_pool(set_name), size=len(COLOURS), replace=False))
     return {colour: object_spec(str(i)) for colour, i in zip(COLOURS, ids, strict=True)}
