@@ -13,7 +13,7 @@ from de_distill.datasets.reading import camera_frames, open_dataset, read_episod
 from de_distill.datasets.recording import BackgroundDatasetWriter, is_dataset, read_metadata
 from de_distill.dispatcher import Dispatcher, make_segmenter, parse_task
 from de_distill.dispatcher.filters import AUTO_EDGES, check_edge_method
-from de_distill.dispatcher.representations import check_representation
+from de_distill.dispatcher.representations import REPRESENTATIONS, check_representation
 from de_distill.dispatcher.segmentation import estimate_empty
 from de_distill.locking import writes_output
 from de_distill.sim.arena import SceneLayout
@@ -137,8 +137,9 @@ class DatasetRenderer:
         cfg, source = self.cfg, self.source
         writer = BackgroundDatasetWriter(self.out, f"local/{self.out.name}",
                                          int(source.meta.fps), self.features, use_videos=False)
+        edges = f" ({self.edges} edges)" if REPRESENTATIONS[cfg.representation][1] else ""
         bar = tqdm(total=source.meta.total_frames, unit="frame", disable=not progress,
-                   desc=f"render {cfg.backend} {cfg.representation} ({self.edges} edges)")
+                   desc=f"render {cfg.backend} {cfg.representation}{edges}")
         episodes = self.recorded.get("episodes", [])
         try:
             for ep in range(source.num_episodes):
