@@ -9,7 +9,7 @@ import numpy as np
 
 from de_distill.sim.objects import COLOURS, PROP_NAMES
 from de_distill.sim.scene import Scene
-from de_distill.sim.task import tolerance
+from de_distill.sim.task import MalformedTaskError, tolerance
 
 LIFT_HEIGHT = 0.05
 """How far above its resting height the object's centre must be held for a lift (m)."""
@@ -35,8 +35,8 @@ class LiftTask:
             return spec
         match = _LIFT.match(str(spec))
         if match is None:
-            raise ValueError(f"malformed task {spec!r}; write 'lift OBJECT' or 'lift-OBJECT' "
-                             f"with a colour from {', '.join(PROP_NAMES)}")
+            raise MalformedTaskError(f"malformed task {spec!r}; write 'lift OBJECT' or "
+                                     f"'lift-OBJECT' with a colour from {', '.join(PROP_NAMES)}")
         return cls(match.group(1).lower())
 
     @property

@@ -17,6 +17,10 @@ SUCCESS_MIN_HEIGHT = 0.02
 LEAVE_HEIGHT = 0.1
 """Stack-and-leave stage: the TCP this far above TOP, gripper released (m)."""
 
+class MalformedTaskError(ValueError):
+    """A task string that follows no task's wording (as opposed to naming a bad colour)."""
+
+
 _PAIR = re.compile(r"^\s*(?:stack\s+)?(\w+)(?:[\s_-]+on[\s_-]+)(\w+)\s*$", re.IGNORECASE)
 
 
@@ -47,7 +51,7 @@ class StackTask:
             return cls(str(spec[0]).lower(), str(spec[1]).lower())
         match = _PAIR.match(str(spec))
         if match is None:
-            raise ValueError(
+            raise MalformedTaskError(
                 f"malformed task {spec!r}; write 'stack TOP on BOTTOM' or 'TOP-on-BOTTOM' "
                 f"with colours from {', '.join(PROP_NAMES)}"
             )

@@ -6,7 +6,7 @@ from __future__ import annotations
 from de_distill.sim.lift import LiftTask, is_lifted, lift_stage_rewards
 from de_distill.sim.objects import PROP_NAMES
 from de_distill.sim.scene import Scene
-from de_distill.sim.task import StackTask, is_stacked, stage_rewards
+from de_distill.sim.task import MalformedTaskError, StackTask, is_stacked, stage_rewards
 
 Task = StackTask | LiftTask
 """A task of the environment: the objects it names and what counts as done."""
@@ -30,12 +30,10 @@ def parse_task(spec: str | tuple[str, ...] | Task) -> Task:
         return LiftTask.parse(spec)
     try:
         return StackTask.parse(spec)
-    except ValueError as exc:
-        if str(exc).startswith("malformed"):
-            raise ValueError(f"malformed task {spec!r}; write 'TOP-on-BOTTOM' (or 'stack TOP on "
-                             f"BOTTOM') or 'lift-OBJECT' with colours from "
-                             f"{', '.join(PROP_NAMES)}") from None
-        raise
+    except MalformedTaskError:
+        raise MalformedTaskError(f"malformed task {spec!r}; write 'TOP-on-BOTTOM' (or 'stack "
+                                 f"TOP on BOTTOM') or 'lift-OBJECT' with colours from "
+                                 f"{', '.join(PROP_NAMES)}") from None
 
 
 def goal_holds(scene: Scene, task: Task, rest_height: float) -> bool:
