@@ -190,8 +190,9 @@ def expert_action(scene: Scene, task: Task, cfg: ExpertConfig = ExpertConfig(),
 def _lift(scene: Scene, task: LiftTask, rest_height: float,
           cfg: ExpertConfig) -> tuple[np.ndarray, float, float]:
     """Grasp the object, then raise it straight up and hold it there."""
-    if scene.grasped_object() != task.target:
-        return _grasp(scene, task.target, cfg)
+    held = scene.grasped_object()
+    if held != task.target:
+        return _grasp(scene, task.target, held, cfg)
     tcp = scene.tcp_pos()
     rise = rest_height + cfg.lift_clearance - scene.object_pos(task.target)[2]
     return np.array([tcp[0], tcp[1], tcp[2] + rise]), 0.0, CLOSE
@@ -210,7 +211,7 @@ def _stack(scene: Scene, task: StackTask, cfg: ExpertConfig) -> tuple[np.ndarray
             np.array([tcp[0], tcp[1], float(top_v[:, 2].max()) + cfg.retreat_height])
         return target, 0.0, OPEN
     if held != task.top:
-        return _grasp(scene, task.top, cfg)
+        return _grasp(scene, task.top, held, cfg)
     wz = 0.0
     bottom_v = scene.object_vertices(task.bottom)
     clearance = float(top_v[:, 2].min() - bottom_v[:, 2].max())
@@ -241,8 +242,10 @@ def _others_high(scene: Scene, name: str) -> float:
                for n in scene.object_names if n != name)
 
 
-def _grasp(scene: Scene, name: str, cfg: ExpertConfig) -> tuple[np.ndarray, float, float]:
-    """Travel above the props to the prop ``name``, turn to its grasp axis, descend, close."""
+def _grasp(scene: Scene, name: str, held: str | None,
+           cfg: ExpertConfig) -> tuple[np.ndarray, float, float]:
+    """Travel above the props to the prop ``name``, turn to its grasp axis, descend, close
+    (``held``: the prop the fingers hold now, if any)."""
     tcp, yaw, opening = scene.tcp_pos(), scene.tcp_yaw(), scene.opening()
     vertices = scene.object_vertices(name)
     plan = plan_grasp(vertices, scene.object_com(name), yaw, cfg)
@@ -257,7 +260,7 @@ def _grasp(scene: Scene, name: str, cfg: ExpertConfig) -> tuple[np.ndarray, floa
     scale = 2.5 if closing else 1.0
     at_grasp = (xy_err < cfg.xy_gate * scale and abs(yaw_err) < cfg.yaw_gate * scale
                 and abs(tcp[2] - grasp_z) < cfg.z_gate * scale)
-    missed = opening < 0.005 or scene.grasped_object() is not None
+    missed = opening < 0.005 or held is not None
     wz = _yaw_rate(yaw_err, cfg)
     if at_grasp and not missed:
         return np.array([centre[0], centre[1], grasp_z]), wz, CLOSE
