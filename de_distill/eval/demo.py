@@ -96,14 +96,14 @@ def run_demo(cfg: DemoConfig) -> str:
                       resume=(run / "last").exists()))
     stamp("train")
     student = f"checkpoint:{run / 'best'}"
-    results = run_sweep(SweepConfig(policies=(cfg.teacher, student), sets=cfg.sets,
-                                    pairs=tuple(p.name for p in ALL_PAIRS),
-                                    episodes=cfg.eval_episodes, workers=cfg.workers,
-                                    max_steps=cfg.max_steps, out=str(out / "eval")))
+    sweep = SweepConfig(policies=(cfg.teacher, student), sets=cfg.sets,
+                        pairs=tuple(p.name for p in ALL_PAIRS), episodes=cfg.eval_episodes,
+                        workers=cfg.workers, max_steps=cfg.max_steps, out=str(out / "eval"))
+    results = run_sweep(sweep)
     stamp("eval")
     write_results(out, results)
     pictures = heatmaps(out, results) + [comparison_plot(out, results)]
-    env = make_env(SweepConfig(sets=cfg.sets, max_steps=cfg.max_steps), cfg.sets[0])
+    env = make_env(sweep, cfg.sets[0])
     policy = make_teacher(student)
     policy.bind(env)
     video, _ = rollout_video(out / "student_green-on-red.mp4", env, policy,

@@ -29,7 +29,7 @@ from de_distill.dispatcher.programs import (
 )
 from de_distill.eval.stats import wilson_interval
 from de_distill.parallel import make_pool
-from de_distill.sim.env import RGBStackingEnv, check_condition
+from de_distill.sim.env import EnvConfig, RGBStackingEnv, check_condition
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.seeds import EVAL_SEED
 from de_distill.sim.tasks import parse_task
@@ -92,6 +92,11 @@ class SweepConfig:
     def call_steps(self) -> int:
         """Time limit of each call of a program."""
         return self.max_steps or PROGRAM_STEPS
+
+    @property
+    def episode_steps(self) -> int:
+        """Time limit of a single-pair episode."""
+        return self.max_steps or EnvConfig.max_steps
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -195,9 +200,8 @@ def make_env(cfg: SweepConfig, object_set: str, render_images: bool = True) -> R
     if program is not None:
         return make_program_env(program, object_set, cfg.call_steps, condition=cfg.condition,
                                 render_images=render_images)
-    limit = {"max_steps": cfg.max_steps} if cfg.max_steps else {}
     return RGBStackingEnv(object_set=object_set, condition=cfg.condition,
-                          render_images=render_images, **limit)
+                          render_images=render_images, max_steps=cfg.episode_steps)
 
 
 def run_cell(cfg: SweepConfig, policy_spec: str, object_set: str, pair: str) -> CellResult:
