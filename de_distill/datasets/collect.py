@@ -85,11 +85,17 @@ class CollectConfig:
             raise ValueError("--episodes must be at least 1")
         for s in self.sets:
             check_object_set(s)
-        parse_task(self.task)
-        # One reset checks the condition, the stacks and that the scene holds their objects.
+        # One reset checks the task, the condition, the stacks and that the scene holds
+        # their objects.
         RGBStackingEnv(object_set=self.sets[0], render_images=False,
                        condition=self.condition).reset(seed=self.seed, options=_options(self))
         make_teacher(self.teacher)  # unknown specs fail before any process starts
+
+
+def _options(cfg: CollectConfig) -> dict:
+    """Every episode's reset options: the task and the stacks built into its start."""
+    return {"task": parse_task(cfg.task),
+            "stacked": [StackTask.parse(pair).objects for pair in cfg.stacked]}
 
 
 FINISHED_SETTINGS = ("teacher", "sets", "task", "stacked", "condition", "episodes", "seed",
@@ -97,12 +103,6 @@ FINISHED_SETTINGS = ("teacher", "sets", "task", "stacked", "condition", "episode
 """What a finished dataset must have been collected with for ``--resume`` to accept it."""
 
 _WORKER_ENVS: dict[tuple, RGBStackingEnv] = {}
-
-
-def _options(cfg: CollectConfig) -> dict:
-    """Every episode's reset options: the task and the stacks built into its start."""
-    return {"task": parse_task(cfg.task),
-            "stacked": [StackTask.parse(pair).objects for pair in cfg.stacked]}
 
 _WORKER_TEACHERS: dict[str, object] = {}
 

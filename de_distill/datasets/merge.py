@@ -14,8 +14,9 @@ from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.recording import partial_path, read_metadata
 from de_distill.locking import writes_output
 
-MATCHING = ("representation", "backend", "edges")
-"""What every merged dataset must have been rendered with (a student sees one kind of view)."""
+MATCHING = {"representation": "rgb", "backend": None, "edges": None}
+"""What every merged dataset must have been rendered with (a student sees one kind of view),
+and what a dataset that records none of it holds (an RGB recording)."""
 
 
 @dataclass
@@ -32,12 +33,10 @@ def _joined_metadata(roots: list[Path]) -> dict:
     """The first dataset's metadata, every dataset's episodes (each naming its source) and
     the union of their object sets."""
     metas = [read_metadata(root) for root in roots]
-    for key in MATCHING:
-        values = {json.dumps(m.get(key, "rgb" if key == "representation" else None))
-                  for m in metas}
-        if len(values) > 1:
-            made = ", ".join(f"{root} {m.get(key, 'rgb' if key == 'representation' else None)!r}"
-                             for root, m in zip(roots, metas, strict=True))
+    for key, default in MATCHING.items():
+        values = [m.get(key, default) for m in metas]
+        if len({json.dumps(v) for v in values}) > 1:
+            made = ", ".join(f"{root} {v!r}" for root, v in zip(roots, values, strict=True))
             raise ValueError(f"cannot merge datasets of different {key}s ({made}); render "
                              "them alike first")
     sources = [m.get("source") or m for m in metas]

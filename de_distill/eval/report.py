@@ -83,6 +83,8 @@ def heatmaps(out: Path, results: list[CellResult]) -> list[Path]:
         sets = list(dict.fromkeys(c.object_set for c in mine))
         if not sets:
             continue
+        top_label = "top (diagonal: lift)" if any(c.pair.startswith("lift-") for c in mine) \
+            else "top"
         fig, axes = plt.subplots(1, len(sets), figsize=(2.6 * len(sets), 2.8), squeeze=False)
         for ax, object_set in zip(axes[0], sets, strict=True):
             grid = rate_grid([c for c in mine if c.object_set == object_set])
@@ -95,8 +97,7 @@ def heatmaps(out: Path, results: list[CellResult]) -> list[Path]:
             ax.set_yticks(range(3), COLOURS, fontsize=7)
             ax.set_title(object_set, fontsize=9)
             ax.set_xlabel("bottom", fontsize=7)
-            ax.set_ylabel("top (diagonal: lift)" if any(c.pair.startswith("lift-") for c in mine)
-                          else "top", fontsize=7)
+            ax.set_ylabel(top_label, fontsize=7)
         # the full policy name, wrapped to the figure's width (checkpoint:PATH can be long)
         fig.suptitle(textwrap.fill(policy, max(24, int(12 * fig.get_figwidth()))), fontsize=9)
         fig.tight_layout()
