@@ -21,10 +21,11 @@ import json
 import time
 from pathlib import Path
 
+from students import bc_student
+
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.recording import is_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
-from de_distill.distill.bc import TrainConfig, train
 from de_distill.eval.demo import DemoConfig
 from de_distill.eval.report import heatmaps, markdown_table, pooled_rate, write_results
 from de_distill.eval.sweep import SweepConfig, run_sweep
@@ -57,11 +58,7 @@ def main() -> None:
     if args.monolithic_steps:
         runs.append(("monolithic", episodes, args.monolithic_steps))
     for arch, dataset, steps in runs:
-        run = work / arch
-        train(TrainConfig(dataset=str(dataset), out=str(run), arch=arch, steps=steps,
-                          batch_size=DemoConfig.batch_size, eval_every=0, final_eval=False,
-                          resume=(run / "last").exists()))
-        policies[f"{arch} (lift red only)"] = f"checkpoint:{run / 'last'}"
+        policies[f"{arch} (lift red only)"] = bc_student(work / arch, dataset, arch, steps)
     results = run_sweep(SweepConfig(policies=tuple(policies.values()),
                                     sets=tuple(args.sets.split(",")), pairs=(SEEN, *UNSEEN),
                                     episodes=args.eval_episodes, workers=args.workers,

@@ -23,24 +23,17 @@ import json
 import time
 from pathlib import Path
 
+from students import bc_student
+
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.recording import is_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.dispatcher.representations import REPRESENTATIONS
-from de_distill.distill.bc import TrainConfig, train
 from de_distill.eval.demo import DemoConfig
 from de_distill.eval.report import comparison_plot, markdown_table, pooled_rate, write_results
 from de_distill.eval.sweep import SweepConfig, run_sweep
 
 SEEN = "red-on-blue"
-
-
-def _student(run: Path, dataset: Path, arch: str, steps: int) -> str:
-    """Behaviour-clone one student (resuming what ``run`` holds); its spec for the sweep."""
-    train(TrainConfig(dataset=str(dataset), out=str(run), arch=arch, steps=steps,
-                      batch_size=DemoConfig.batch_size, eval_every=0, final_eval=False,
-                      resume=(run / "last").exists()))
-    return f"checkpoint:{run / 'last'}"
 
 
 def main() -> None:
@@ -76,10 +69,10 @@ def main() -> None:
         if not is_dataset(views):
             render_dataset(RenderConfig(input=str(episodes), out=str(views),
                                         representation=representation))
-        students[representation] = _student(work / f"executor_{representation}", views,
+        students[representation] = bc_student(work / f"executor_{representation}", views,
                                             "executor", args.steps)
     if args.monolithic_steps:
-        students["monolithic (rgb)"] = _student(work / "monolithic", episodes, "monolithic",
+        students["monolithic (rgb)"] = bc_student(work / "monolithic", episodes, "monolithic",
                                                 args.monolithic_steps)
     results = run_sweep(SweepConfig(policies=tuple(students.values()), sets=sets, pairs=pairs,
                                     episodes=args.eval_episodes, workers=args.workers,

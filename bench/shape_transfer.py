@@ -28,11 +28,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from students import bc_student
 
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.recording import is_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
-from de_distill.distill.bc import TrainConfig, train
 from de_distill.eval.demo import DemoConfig
 from de_distill.eval.report import markdown_table, pooled_rate, write_results
 from de_distill.eval.stats import wilson_interval
@@ -112,10 +112,7 @@ def main() -> None:
                                   workers=args.workers, resume=True))
         if not is_dataset(views):
             render_dataset(RenderConfig(input=str(episodes), out=str(views)))
-        train(TrainConfig(dataset=str(views), out=str(run), steps=args.steps,
-                          batch_size=DemoConfig.batch_size, eval_every=0, final_eval=False,
-                          resume=(run / "last").exists()))
-        executors[group] = f"checkpoint:{run / 'last'}"
+        executors[group] = bc_student(run, views, "executor", args.steps)
     sets = tuple(dict.fromkeys(eval_sets + (groups if args.cross else [])))
     results = run_sweep(SweepConfig(policies=tuple(executors.values()), sets=sets,
                                     pairs=(args.pair,), episodes=args.eval_episodes,
