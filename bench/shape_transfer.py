@@ -3,13 +3,15 @@ shapes each, evaluated zero-shot on the held-out meshes, against the groups' sha
 
     python bench/shape_transfer.py [--groups cubes,train:3,train:5,train]
         [--eval-sets heldout:2,heldout:3,heldout:5,heldout:6] [--cross] [--pair red-on-blue]
-        [--episodes 200] [--steps 4000] [--eval-episodes 50] [--work outputs/shape_transfer]
+        [--episodes 150] [--steps 3000] [--eval-episodes 50] [--work outputs/shape_transfer]
 
 Teacher: the privileged scripted expert (98-100% on every shape, so that what the students
 transfer is not bounded by a teacher's own reach on a shape), its successful ``--pair``
 episodes on each training group's objects (object sets as ``POOL:AXES``, see
 ``de_distill.sim.objects.shape_pool``). Each group's episodes are rendered (sim backend,
-mask+edge) and one executor is behaviour-cloned on them with the demo's batch and schedule.
+mask+edge) and one executor is behaviour-cloned on them with the demo's batch (the default
+budget, 150 episodes and 3000 steps a group, three quarters of the demo's, keeps the four
+trainings and the sweep within about an hour on two cores).
 One sweep then runs every executor on the evaluation sets (default: the held-out objects by
 deformation axis, 9 each, together all 36) and, with ``--cross``, on every training group;
 episode i of each cell on seed 100000 + i. The distance of a training group to an evaluation
@@ -33,7 +35,6 @@ from students import bc_student
 from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.recording import is_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
-from de_distill.eval.demo import DemoConfig
 from de_distill.eval.report import markdown_table, pooled_rate, write_results
 from de_distill.eval.stats import wilson_interval
 from de_distill.eval.sweep import SweepConfig, run_sweep
@@ -93,8 +94,8 @@ def main() -> None:
     parser.add_argument("--cross", action="store_true",
                         help="also evaluate every executor on every training group")
     parser.add_argument("--pair", default="red-on-blue")
-    parser.add_argument("--episodes", type=int, default=DemoConfig.episodes)
-    parser.add_argument("--steps", type=int, default=DemoConfig.steps)
+    parser.add_argument("--episodes", type=int, default=150)
+    parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--eval-episodes", type=int, default=50)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--work", default="outputs/shape_transfer")
