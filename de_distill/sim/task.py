@@ -17,6 +17,7 @@ SUCCESS_MIN_HEIGHT = 0.02
 LEAVE_HEIGHT = 0.1
 """Stack-and-leave stage: the TCP this far above TOP, gripper released (m)."""
 
+
 class MalformedTaskError(ValueError):
     """A task string that follows no task's wording (as opposed to naming a bad colour)."""
 
