@@ -1,26 +1,29 @@
 """The paper's representation study: one executor per input representation, trained on the
 same teacher episodes with the same budget and seed, evaluated on the same episodes.
 
-    python bench/representations.py [--episodes-from DIR] [--episodes 200] [--steps 4000]
-        [--monolithic-steps 4000] [--eval-episodes 30] [--sets cubes,set1,...,set5]
-        [--pairs red-on-blue,green-on-red,blue-on-green] [--work outputs/representations]
+    python bench/representations.py [--episodes-from DIR] [--episodes 200] [--steps 2000]
+        [--monolithic-steps 2000] [--eval-episodes 30] [--sets cubes,set1,...,set5]
+        [--pairs red-on-blue,green-on-red] [--work outputs/representations]
 
 Teacher episodes: the pretrained red-on-blue teacher's successful ones on cubes, sets 1-5 and
 random training objects, collected as `make demo` does (or an RGB dataset given with
 --episodes-from, e.g. `outputs/demo/teacher_episodes`). Rendered four ways (mask+edge,
-pointer+edge, mask, pointer; sim backend, render's default edges), one executor behaviour-
-cloned on each with the demo's batch and schedule, the monolithic student on the RGB episodes
-beside them (--monolithic-steps 0: none), then one sweep: every policy on every set and pair,
-episode i of each cell on seed 100000 + i. red-on-blue is the seen pair; the others are
-unseen. Every stage resumes from what WORK holds. Prints the table, one JSON object (every
-cell and the per-representation means) and a one-line summary.
+pointer+edge, mask, pointer; sim backend, render's default edges; --workers renders at a
+time), one executor behaviour-cloned on each with the demo's batch and schedule (by default
+for half the demo's steps), the monolithic student on the RGB episodes beside them
+(--monolithic-steps 0: none), then one sweep: every policy on every set and pair, episode i
+of each cell on seed 100000 + i. red-on-blue is the seen pair; the others are unseen. Every
+stage resumes from what WORK holds. Prints the table, one JSON object (every cell and the
+per-representation means) and a one-line summary.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from students import bc_student
@@ -34,6 +37,8 @@ from de_distill.eval.report import comparison_plot, markdown_table, pooled_rate,
 from de_distill.eval.sweep import SweepConfig, run_sweep
 
 SEEN = "red-on-blue"
+STEPS = DemoConfig.steps // 2
+"""BC steps of every student by default."""
 
 
 def main() -> None:
@@ -42,13 +47,12 @@ def main() -> None:
     parser.add_argument("--episodes-from", default="",
                         help="an RGB dataset of teacher episodes to reuse instead of collecting")
     parser.add_argument("--episodes", type=int, default=DemoConfig.episodes)
-    parser.add_argument("--steps", type=int, default=DemoConfig.steps,
-                        help="BC steps of every executor")
-    parser.add_argument("--monolithic-steps", type=int, default=DemoConfig.steps,
+    parser.add_argument("--steps", type=int, default=STEPS, help="BC steps of every executor")
+    parser.add_argument("--monolithic-steps", type=int, default=STEPS,
                         help="BC steps of the monolithic student (0: none)")
     parser.add_argument("--eval-episodes", type=int, default=30)
     parser.add_argument("--sets", default="cubes,set1,set2,set3,set4,set5")
-    parser.add_argument("--pairs", default=f"{SEEN},green-on-red,blue-on-green")
+    parser.add_argument("--pairs", default=f"{SEEN},green-on-red")
     parser.add_argument("--representations", default=",".join(REPRESENTATIONS))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--work", default="outputs/representations")
@@ -63,14 +67,13 @@ def main() -> None:
         collect(CollectConfig(out=str(episodes), teacher=args.teacher,
                               sets=DemoConfig.collect_sets, episodes=args.episodes,
                               successful_only=True, workers=args.workers, resume=True))
-    students: dict[str, str] = {}
-    for representation in args.representations.split(","):
-        views = work / f"views_{representation}"
-        if not is_dataset(views):
-            render_dataset(RenderConfig(input=str(episodes), out=str(views),
-                                        representation=representation))
-        students[representation] = bc_student(work / f"executor_{representation}", views,
-                                            "executor", args.steps)
+    views = {r: work / f"views_{r}" for r in args.representations.split(",")}
+    missing = [RenderConfig(input=str(episodes), out=str(v), representation=r)
+               for r, v in views.items() if not is_dataset(v)]
+    with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        list(pool.map(render_dataset, missing))
+    students = {r: bc_student(work / f"executor_{r}", v, "executor", args.steps)
+                for r, v in views.items()}
     if args.monolithic_steps:
         students["monolithic (rgb)"] = bc_student(work / "monolithic", episodes, "monolithic",
                                                 args.monolithic_steps)
