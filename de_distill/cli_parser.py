@@ -1,4 +1,7 @@
-"""The ``de-distill`` command's flags: every command, its options, their types and help."""
+"""The ``de-distill`` command's flags: every command, its options, their types and help.
+
+Longer than the other modules on purpose: one flat list of every flag, in the order
+``--help`` shows them, so that each flag is one line to find."""
 
 from __future__ import annotations
 

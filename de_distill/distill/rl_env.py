@@ -11,6 +11,9 @@ Five small wrappers, composed in :func:`make_finetune_env`:
   (the actor never sees it: asymmetric actor-critic);
 - :class:`DispatcherObservation` replaces the camera images by the dispatcher's views of the
   current task, stacked as ``obs["views"]`` (cameras, H, W, 3) uint8.
+
+One module for the five, past the usual length: each is small, and they are only ever
+composed together, in the order :func:`make_finetune_env` stacks them.
 """
 
 from __future__ import annotations

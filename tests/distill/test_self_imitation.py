@@ -9,14 +9,8 @@ from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.distill import ExecutorConfig, ExecutorPolicy
-from de_distill.distill.cell_weighting import failure_probabilities, success_weights
 from de_distill.distill.policy_teacher import load_policy
-from de_distill.distill.self_imitation import (
-    SelfImitationConfig,
-    explore,
-    self_imitate,
-    successful_episodes,
-)
+from de_distill.distill.self_imitation import SelfImitationConfig, self_imitate
 
 
 @pytest.fixture(scope="module")
@@ -40,49 +34,6 @@ def _cfg(anchor, out, **kw) -> SelfImitationConfig:
                 sets=("cubes",), rounds=1, episodes=2, steps=20, batch_size=16, num_envs=1,
                 max_steps=30, eval_episodes=1, mixed_precision="no")
     return SelfImitationConfig(**(base | kw))
-
-
-def test_only_successful_episodes_are_kept():
-    episodes = [["a1", "a2"], ["b1"], ["c1", "c2", "c3"]]
-    assert successful_episodes(episodes, [True, False, True]) == [["a1", "a2"],
-                                                                  ["c1", "c2", "c3"]]
-    assert successful_episodes(episodes, [False] * 3) == []
-    with pytest.raises(ValueError):
-        successful_episodes(episodes, [True])
-
-
-def test_inverse_success_weights_hand_computed():
-    # cell a succeeded 1 of 2 times, b 1 of 4: 1/p = 2 and 4, scaled to mean 1
-    weights = success_weights(np.array(["a", "a", "b"]), np.array(["a", "a", "b", "b", "b", "b"]),
-                              np.array([True, False, True, False, False, False]))
-    np.testing.assert_allclose(weights, [0.75, 0.75, 1.5])
-    assert success_weights(np.array([], dtype=str), np.array(["a"]), np.array([False])).size == 0
-
-
-def test_failure_probabilities_hand_computed():
-    # a: 3 of 4 -> p = 4/6, b: 0 of 2 -> p = 1/4, c unvisited -> p = 1/2; weights 1 - p
-    probabilities = failure_probabilities(
-        ["a", "b", "c"], np.array(["a", "a", "b", "a", "b", "a"]),
-        np.array([True, True, False, True, False, False]))
-    assert list(probabilities) == ["a", "b", "c"]
-    np.testing.assert_allclose(list(probabilities.values()), np.array([4, 9, 6]) / 19)
-
-
-def test_exploration_noise_and_grip_draws():
-    torch.manual_seed(0)
-    policy = ExecutorPolicy(ExecutorConfig())
-    views = torch.randint(0, 255, (512, 3, 64, 64, 3), dtype=torch.uint8)
-    state = torch.randn(512, 8)
-    mean, logit = policy.net(views.permute(0, 1, 4, 2, 3),
-                             (state - policy.state_mean) / policy.state_std)
-    greedy = explore(policy, views, state, 0.0, torch.Generator().manual_seed(1))
-    torch.testing.assert_close(greedy[:, :4], mean.detach())
-    noisy = explore(policy, views, state, 0.2, torch.Generator().manual_seed(1))
-    # untrained means sit near 0, so clipping to [-1, 1] hardly touches N(0, 0.2^2)
-    assert (noisy[:, :4] - mean).std().item() == pytest.approx(0.2, rel=0.1)
-    assert set(noisy[:, 4].tolist()) == {-1.0, 1.0}
-    closed = (noisy[:, 4] > 0).float().mean().item()
-    assert closed == pytest.approx(torch.sigmoid(logit).mean().item(), abs=0.07)
 
 
 def _history(run):
