@@ -210,8 +210,9 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
 
     def add(kept: dict[str, np.ndarray]) -> None:
         cache.add(kept["images"], kept["state"], kept["action"])
-        weights.append(success_weights(kept["cell"], kept["episode_cell"],
-                                       kept["episode_success"]))
+        if cfg.cell_weighting == "inverse-success":  # never with relabel: its cells may be 0/n
+            weights.append(success_weights(kept["cell"], kept["episode_cell"],
+                                           kept["episode_success"]))
         episode_cell.append(kept["episode_cell"])
         episode_success.append(kept["episode_success"])
 
