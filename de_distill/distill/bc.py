@@ -83,8 +83,9 @@ class TrainConfig:
     """Optimiser steps after each DAgger round."""
     seed: int = 0
     """Seed of initialisation, sampling and augmentation."""
-    threads: int = 2
-    """Torch intra-op threads."""
+    threads: int = 0
+    """Torch intra-op threads; 0: torch's own default (``OMP_NUM_THREADS`` where it is set,
+    else one per core), so that processes sharing the cores can each be given one."""
     mixed_precision: str = "no"
     """``bf16``: run the forward pass under bfloat16 autocast (weights and optimiser stay
     float32), faster on CPUs with AMX-BF16 and slower without (bench/train_speed.py);
@@ -140,7 +141,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         raise ValueError(f"unknown --arch {cfg.arch!r}; choose from "
                          f"{', '.join(ARCHITECTURE_NAMES)}")
     bf16 = autocast_bf16(cfg.mixed_precision)
-    torch.set_num_threads(cfg.threads)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
     run = Path(cfg.out)
     if (run / "last").exists() and not cfg.resume:
         raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")

@@ -110,8 +110,9 @@ class SelfImitationConfig:
     """Sets to evaluate on (default: ``sets``)."""
     mixed_precision: str = "auto"
     """``bf16`` autocast for the training steps (see ``TrainConfig``), or ``no``."""
-    threads: int = 2
-    """Torch intra-op threads while training (rollouts use one)."""
+    threads: int = 0
+    """Torch intra-op threads while training (rollouts use one); 0: torch's own default
+    (``OMP_NUM_THREADS`` where it is set, else one per core)."""
     cache: str = "auto"
     """Where the BC frames and the kept successes live: ``memory``, ``disk``
     (``RUN/frame_cache``, removed when the run finishes) or ``auto`` (see ``TrainConfig``)."""
@@ -168,7 +169,8 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
         raise ValueError(f"the BC dataset has no {', '.join(missing)} views the policy needs; "
                          "pass the dataset it was trained on as --dataset")
     torch.manual_seed(cfg.seed)
-    torch.set_num_threads(cfg.threads)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     done, best, history, rollout = 0, -1.0, [], {}
     if cfg.resume:
