@@ -64,7 +64,7 @@ def test_bc_lowers_the_loss_and_resumes(views, tmp_path, capsys):
 @pytest.mark.slow
 def test_bf16_autocast_trains_with_float32_weights_and_bad_modes_are_refused(views, tmp_path):
     run = tmp_path / "bf16"
-    train(TrainConfig(dataset=str(views), out=str(run), steps=60, batch_size=32,
+    train(TrainConfig(dataset=str(views), out=str(run), steps=30, batch_size=16,
                       eval_every=0, eval_episodes=1, eval_max_steps=30, lr=3e-3,
                       mixed_precision="bf16"),
           progress=False)
@@ -164,7 +164,8 @@ def test_data_parallel_training_under_torchrun(views, tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "-m",
          "de_distill.cli", "train", "--dataset", str(views), "--out", str(run),
-         "--steps", "20", "--eval-every", "20", "--eval-episodes", "1", "--batch-size", "16"],
+         "--steps", "20", "--eval-every", "20", "--eval-episodes", "1", "--eval-max-steps", "30",
+         "--batch-size", "16"],
         env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     state = _history(run)

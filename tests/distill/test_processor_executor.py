@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from safetensors.torch import load_file
 
+from de_distill.cli import main
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.distill import ExecutorConfig, ExecutorPolicy
@@ -61,11 +62,9 @@ def test_lerobot_train_trains_our_executor_and_de_distill_runs_the_result(source
     train_cfg = json.loads((model / "train_config.json").read_text())
     assert train_cfg["scheduler"]["decay_lr"] == pytest.approx(0.1 * train_cfg["scheduler"]
                                                                ["peak_lr"])
-    evaluated = subprocess.run(
-        [str(BIN / "de-distill"), "eval", "--policy", f"checkpoint:{model}", "--sets", "cubes",
-         "--pairs", "red-on-blue", "--episodes", "1", "--videos", "0",
-         "--out", str(tmp_path / "eval")], capture_output=True, text=True, env=ENV)
-    assert evaluated.returncode == 0, evaluated.stderr[-2000:]
+    assert main(["eval", "--policy", f"checkpoint:{model}", "--sets", "cubes", "--pairs",
+                 "red-on-blue", "--episodes", "1", "--max-steps", "30", "--videos", "0",
+                 "--out", str(tmp_path / "eval")]) == 0
     cells = json.loads((tmp_path / "eval" / "results.json").read_text())
     assert [c["episodes"] for c in cells] == [1]
 

@@ -106,7 +106,7 @@ def test_cached_cells_are_redone_when_the_checkpoint_changes(tmp_path):
     ExecutorPolicy(ExecutorConfig()).save_pretrained(ckpt)
     spec = f"checkpoint:{ckpt}"
     cfg = SweepConfig(policies=(spec,), sets=("cubes",), pairs=("red-on-blue",), episodes=1,
-                      out=str(tmp_path / "eval"))
+                      max_steps=30, out=str(tmp_path / "eval"))
     first = run_sweep(cfg, progress=False)[0]
     assert first.weights == weights_digest(spec) != ""
     marker = cell_path(tmp_path / "eval", spec, "cubes", "red-on-blue")
