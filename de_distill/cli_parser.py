@@ -316,6 +316,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="student episodes the teacher relabels per round")
     tr.add_argument("--dagger-steps", type=_positive, default=1000,
                     help="optimiser steps after each round")
+    tr.add_argument("--dagger-stacked", type=_stacks, default=(),
+                    help="stacks built into every second DAgger episode's start, TOP-on-BOTTOM "
+                         "(a program's switch point: --dagger-stacked blue-on-green)")
     tr.add_argument("--seed", type=int, default=0, help="seed of weights and batches")
     tr.add_argument("--mixed-precision", choices=MIXED_PRECISION, default="no",
                     help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX, slower "

@@ -39,8 +39,9 @@ from de_distill.distill.views_settings import views_settings
 from de_distill.locking import writes_output
 from de_distill.resume import report_run_complete
 from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.seeds import dagger_seed
-from de_distill.sim.tasks import parse_task
+from de_distill.sim.tasks import StackTask, parse_task
 
 
 @dataclass
@@ -81,6 +82,10 @@ class TrainConfig:
     """Student episodes per DAgger round."""
     dagger_steps: int = 1000
     """Optimiser steps after each DAgger round."""
+    dagger_stacked: tuple[str, ...] = ()
+    """Stacks built into the start of every second DAgger episode, TOP-on-BOTTOM in order (a
+    program's switch point, as ``collect --stacked``): the teacher relabels what the student
+    does where a program's later call starts, the other episodes keep the single pairs."""
     seed: int = 0
     """Seed of initialisation, sampling and augmentation."""
     threads: int = 0
@@ -153,6 +158,9 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         settings["backend"] = cfg.backend
     source = meta.get("source") or meta
     task = parse_task(settings["trained_task"])
+    if cfg.dagger_stacked:  # one reset checks the stacks against the task and the scene
+        RGBStackingEnv(render_images=False).reset(seed=0, options={
+            "task": task, "stacked": [StackTask.parse(p).objects for p in cfg.dagger_stacked]})
     sets = cfg.eval_sets or tuple(source.get("sets", ("cubes",)))
     config_cls, policy_cls = ARCHITECTURES[cfg.arch]
     cameras = tuple(c for c in CAMERA_NAMES if camera_key(c) in dataset.meta.features)
@@ -241,7 +249,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             policy.eval()
             images, state, action, student_success = dagger_round(
                 policy, source.get("teacher", "scripted"), tuple(source.get("sets", sets)), task,
-                cfg.dagger_episodes, dagger_seed(dagger_done, rank, accelerator.num_processes))
+                cfg.dagger_episodes, dagger_seed(dagger_done, rank, accelerator.num_processes),
+                stacked=cfg.dagger_stacked)
             cache.add(images, state, action)
             round_file(dagger_done).parent.mkdir(parents=True, exist_ok=True)
             write_npz(round_file(dagger_done), {"images": images, "state": state,

@@ -9,10 +9,15 @@ import torch
 
 from de_distill.cli import main
 from de_distill.datasets.reading import open_dataset
+from de_distill.distill import ExecutorConfig, ExecutorPolicy
 from de_distill.distill.batches import frame_batch
 from de_distill.distill.bc import TrainConfig, train
+from de_distill.distill.dagger import dagger_round
 from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
+from de_distill.sim import StackTask
+from de_distill.sim.task import is_stacked
+from de_distill.teachers import Teacher
 
 
 def _history(run):
@@ -144,6 +149,46 @@ def test_dagger_grows_the_dataset(views, tmp_path):
                       dagger_steps=10, resume=True), progress=False)
     assert round0.read_bytes() == kept and (run / "dagger" / "round_1_rank0.npz").is_file()
     assert _history(run)["step"] == 40
+
+
+STARTS: list[bool] = []
+"""Whether blue stood on green when each episode of :func:`make_start_recorder` began."""
+
+
+class _StartRecorder(Teacher):
+    """Idle; records at each reset whether blue stands on green."""
+
+    name = "start-recorder"
+
+    def bind(self, env):
+        self.env = env
+
+    def reset(self, task):
+        STARTS.append(is_stacked(self.env.scene, StackTask("blue", "green"), ignore_robot=True))
+
+    def act(self, observation):
+        return np.zeros(5, dtype=np.float32)
+
+
+def make_start_recorder() -> Teacher:
+    return _StartRecorder()
+
+
+def test_dagger_stacked_starts_every_second_episode_at_the_switch_point(views, tmp_path):
+    """``--dagger-stacked blue-on-green``: the odd DAgger episodes start at triple stack's
+    second call, the even ones at a single pair's start; a stack the scene cannot hold is
+    refused before anything is written."""
+    stats = open_dataset(views).meta.stats
+    policy = ExecutorPolicy(ExecutorConfig(cameras=("front_left", "front_right", "back_left")),
+                            dataset_stats=stats)
+    STARTS.clear()
+    images, _, actions, _ = dagger_round(policy, "plugin:tests.distill.test_bc:make_start_recorder",
+                                         ("cubes",), StackTask("red", "blue"), 2, seed=0,
+                                         stacked=("blue-on-green",))
+    assert STARTS == [False, True] and len(images) == len(actions) > 0
+    assert main(["train", "--dataset", str(views), "--out", str(tmp_path / "bad"),
+                 "--dagger-rounds", "1", "--dagger-stacked", "magenta-on-green"]) == 2
+    assert not (tmp_path / "bad").exists()
 
 
 def test_train_bad_inputs(source, views, tmp_path, capsys):
