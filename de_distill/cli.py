@@ -11,6 +11,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from de_distill.cli_parser import EXAMPLES, build_parser
+from de_distill.parallel import start_fork_server
 from de_distill.sim.objects import MissingMeshesError
 
 __all__ = ["EXAMPLES", "build_parser", "main"]
@@ -28,6 +29,7 @@ def _config(cls: type, args: argparse.Namespace, **given):
 
 
 def _demo(args: argparse.Namespace) -> str:
+    start_fork_server()
     from de_distill.eval.demo import DemoConfig, run_demo
 
     table = run_demo(_config(DemoConfig, args))
@@ -35,12 +37,15 @@ def _demo(args: argparse.Namespace) -> str:
 
 
 def _collect(args: argparse.Namespace) -> str:
+    if not args.ray:
+        start_fork_server()
     from de_distill.datasets.collect import CollectConfig, collect
 
     return f"dataset: {collect(_config(CollectConfig, args, use_videos=not args.images))}"
 
 
 def _render(args: argparse.Namespace) -> str:
+    start_fork_server()  # the dataset writer's process
     from de_distill.datasets.render import RenderConfig, render_dataset
 
     return f"dataset: {render_dataset(_config(RenderConfig, args, task=args.task or ''))}"
@@ -56,6 +61,7 @@ def _train(args: argparse.Namespace) -> str:
 def _finetune(args: argparse.Namespace) -> str:
     if args.algo == "ppo" and args.programs:
         raise ValueError("--program works with --algo self-imitation only")
+    start_fork_server()  # the vector environments' workers
     if args.algo == "ppo":
         from de_distill.distill.ppo import FinetuneConfig, finetune
 
@@ -96,6 +102,8 @@ def _import(args: argparse.Namespace) -> str:
 
 
 def _evaluate(args: argparse.Namespace) -> str:
+    if not args.ray:
+        start_fork_server()
     from de_distill.eval.evaluate import evaluate
     from de_distill.eval.report import markdown_table
     from de_distill.eval.sweep import SweepConfig

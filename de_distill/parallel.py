@@ -39,6 +39,16 @@ def child_context() -> mp.context.BaseContext:
     return ctx
 
 
+def start_fork_server() -> None:
+    """Start :func:`child_context`'s fork server now instead of at the first child: its
+    imports of :data:`PRELOAD` then run on another core while the caller does its own,
+    rather than after them."""
+    from multiprocessing import forkserver
+
+    child_context()
+    forkserver.ensure_running()
+
+
 def die_with_parent(parent: int) -> None:
     """Call first in a child process: it SIGKILLs itself as soon as process ``parent`` exits,
     however ``parent`` dies, so no worker outlives a killed run and writes beside the next
