@@ -6,6 +6,8 @@ import sys
 import time
 from pathlib import Path
 
+from tests.processes import live_processes, stat_fields
+
 SCRIPT = """
 import os, sys, time
 from de_distill.parallel import start_fork_server
@@ -19,25 +21,15 @@ def _forkservers_of(pid: int) -> list[int]:
     """Live processes whose parent is ``pid`` and whose command line runs multiprocessing's
     fork server."""
     found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
+    for child, fields in live_processes().items():
+        if int(fields[1]) != pid:
             continue
         try:
-            stat = (entry / "stat").read_text()
-            cmdline = (entry / "cmdline").read_bytes()
-        except OSError:
+            if b"forkserver" in Path(f"/proc/{child}/cmdline").read_bytes():
+                found.append(child)
+        except OSError:  # gone since
             continue
-        fields = stat[stat.rindex(")") + 2:].split()
-        if int(fields[1]) == pid and fields[0] != "Z" and b"forkserver" in cmdline:
-            found.append(int(entry.name))
     return found
-
-
-def _running(pid: int) -> bool:
-    try:
-        return (Path(f"/proc/{pid}") / "stat").read_text().rsplit(") ", 1)[1][0] != "Z"
-    except OSError:
-        return False
 
 
 def test_start_fork_server_starts_it_before_any_child_and_it_dies_with_its_client():
@@ -49,6 +41,6 @@ def test_start_fork_server_starts_it_before_any_child_and_it_dies_with_its_clien
     proc.kill()
     proc.wait()
     deadline = time.time() + 30  # the server notices while it may still be importing
-    while _running(servers[0]) and time.time() < deadline:
+    while stat_fields(servers[0]) is not None and time.time() < deadline:
         time.sleep(0.1)
-    assert not _running(servers[0])
+    assert stat_fields(servers[0]) is None

@@ -13,6 +13,7 @@ from de_distill.cli import main
 from de_distill.datasets.recording import is_dataset
 from de_distill.distill import ExecutorConfig, ExecutorPolicy
 from de_distill.locking import OutputBusyError, lock_path, output_lock
+from tests.processes import live_processes
 from tests.test_faults import CLI, _assert_same_episodes
 
 HOLD = ("import sys; from de_distill.locking import output_lock\n"
@@ -105,17 +106,8 @@ def test_two_concurrent_collections_one_refused_the_other_whole(source, tmp_path
 
 
 def _session_alive(sid: int) -> list[int]:
-    alive = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            fields = stat[stat.rindex(")") + 2:].split()
-            if int(fields[3]) == sid and fields[0] != "Z":  # field 6 of stat: session id
-                alive.append(int(entry.name))
-    return alive
+    return [pid for pid, fields in live_processes().items()
+            if int(fields[3]) == sid]  # field 6 of stat: session id
 
 
 @pytest.mark.slow
