@@ -76,8 +76,9 @@ def main() -> None:
     start = time.time()
     records = run(args.policy, args.stacked, args.task, args.sets, args.episodes, args.steps,
                   args.shift_z)
+    goal = StackTask.parse(args.task)
     failed = [r for r in records if not r["success"]]
-    held = [r for r in failed if r["held"] == StackTask.parse(args.task).top]
+    held = [r for r in failed if r["held"] == goal.top]
     print(json.dumps({"policy": args.policy, "stacked": args.stacked, "task": args.task,
                       "set": args.sets, "steps": args.steps, "shift_z": args.shift_z,
                       "episodes": records, "seconds": round(time.time() - start, 1),
@@ -86,9 +87,9 @@ def main() -> None:
                      indent=1))
     print(f"summary: {args.policy} from {args.stacked}, {args.task}: "
           f"{len(records) - len(failed)}/{len(records)} succeed; of {len(failed)} failures "
-          f"{len(held)} still hold {StackTask.parse(args.task).top}, at "
-          f"{', '.join(str(r['distance_xy_cm']) for r in held)} cm from "
-          f"{StackTask.parse(args.task).bottom} horizontally")
+          f"{len(held)} still hold {goal.top}, at "
+          f"{', '.join(str(r['distance_xy_cm']) for r in held)} cm from {goal.bottom} "
+          "horizontally")
 
 
 if __name__ == "__main__":
