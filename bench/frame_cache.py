@@ -47,14 +47,15 @@ def _steps(cache: FrameCache, steps: int, batch_size: int, seed: int = 0) -> tup
     """samples/s of ``steps`` seeded training steps (after 3 warm-up steps) and the weights."""
     torch.manual_seed(seed)
     cfg = ExecutorConfig()
-    policy = ExecutorPolicy(cfg)
+    policy = ExecutorPolicy(cfg).train()
+    policy.seed_augmentation(seed)
     optimizer = torch.optim.AdamW(policy.parameters(), 1e-3)
     gen = torch.Generator().manual_seed(seed)
     for i in range(steps + 3):
         if i == 3:
             start = time.perf_counter()
         idx = torch.randint(0, len(cache), (batch_size,), generator=gen)
-        loss, _ = policy(frame_batch(cache, idx, cfg.cameras, 3, gen))
+        loss, _ = policy(frame_batch(cache, idx, cfg.cameras))
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()

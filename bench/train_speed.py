@@ -29,12 +29,10 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     cfg = ExecutorConfig()
-    cache = FrameCache.__new__(FrameCache)  # synthetic frames: the step is what is timed
-    n = 5000
-    cache.images = torch.randint(0, 256, (n, 3, 3, 64, 64), dtype=torch.uint8)
-    cache.state = torch.randn(n, 8)
-    cache.action = torch.rand(n, 5) * 2 - 1
-    policy = ExecutorPolicy(cfg)
+    n = 5000  # synthetic frames: the step is what is timed
+    cache = FrameCache(torch.randint(0, 256, (n, 3, 3, 64, 64), dtype=torch.uint8),
+                       torch.randn(n, 8), torch.rand(n, 5) * 2 - 1)
+    policy = ExecutorPolicy(cfg).train()
     optimizer = torch.optim.AdamW(policy.parameters(), 1e-3)
     gen = torch.Generator().manual_seed(0)
     rates = {}
@@ -42,12 +40,13 @@ def main() -> None:
                 "fp32_no_augmentation": (0, True, False), "fp32_nchw": (3, False, False)}
     for name, (shift, channels_last, bf16) in variants.items():
         policy.net.channels_last = channels_last
+        policy.config.train_shift = shift
         for i in range(args.steps + 5):
             if i == 5:
                 start = time.perf_counter()
             idx = torch.randint(0, n, (args.batch_size,), generator=gen)
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                loss, _ = policy.forward(frame_batch(cache, idx, cfg.cameras, shift, gen))
+                loss, _ = policy.forward(frame_batch(cache, idx, cfg.cameras))
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
