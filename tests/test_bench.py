@@ -1,0 +1,62 @@
+"""The benchmarks in ``bench/`` still run against the library as it is now: every script
+imports and parses its flags, and the two in-process micro-benchmarks measure something."""
+
+from __future__ import annotations
+
+import json
+import os
+import runpy
+import sys
+from pathlib import Path
+
+import cv2
+import pytest
+
+BENCH = Path(__file__).resolve().parent.parent / "bench"
+SCRIPTS = sorted(p for p in BENCH.glob("*.py") if p.stem != "students")
+
+
+def _run(monkeypatch, script: Path, *args: str) -> None:
+    """Run ``script`` in this process as ``python script args``; what it sets for itself
+    (environment variables, OpenCV's threads) is undone after it."""
+    monkeypatch.setattr(sys, "argv", [script.name, *args])
+    monkeypatch.syspath_prepend(str(BENCH))  # the study benches import bench/students.py
+    environment, threads = dict(os.environ), cv2.getNumThreads()
+    try:
+        runpy.run_path(str(script), run_name="__main__")
+    finally:
+        os.environ.clear()
+        os.environ.update(environment)
+        cv2.setNumThreads(threads)
+
+
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.stem)
+def test_every_bench_imports_and_parses_its_flags(monkeypatch, capsys, script):
+    with pytest.raises(SystemExit) as exit_:
+        _run(monkeypatch, script, "--help")
+    assert exit_.value.code == 0
+    assert "usage:" in capsys.readouterr().out
+
+
+def _result(capsys) -> dict:
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 2, lines  # one JSON object and a one-line summary
+    return json.loads(lines[0])
+
+
+def test_train_speed_measures_every_variant(monkeypatch, capsys):
+    _run(monkeypatch, BENCH / "train_speed.py", "--steps", "2", "--batch-size", "8",
+         "--threads", "1")
+    result = _result(capsys)
+    rates = {k: v for k, v in result.items() if k.startswith("samples_per_s_")}
+    assert set(rates) == {f"samples_per_s_{v}" for v in
+                          ("fp32", "bf16", "fp32_no_augmentation", "fp32_nchw")}
+    assert all(rate > 0 for rate in rates.values())
+    assert result["batch_size"] == 8 and result["parameters"] > 10_000
+
+
+def test_dispatcher_speed_measures_every_backend(monkeypatch, capsys):
+    _run(monkeypatch, BENCH / "dispatcher_speed.py", "--frames", "5")
+    rates = _result(capsys)["frames_per_s"]
+    assert set(rates) == {"color/canny", "sim/canny", "color/silhouette", "sim/silhouette"}
+    assert all(rate > 0 for rate in rates.values())
