@@ -86,7 +86,8 @@ def _publish(args: argparse.Namespace) -> str:
 def _merge(args: argparse.Namespace) -> str:
     from de_distill.datasets.merge import MergeConfig, merge
 
-    return f"dataset: {merge(MergeConfig(tuple(map(str, args.inputs)), str(args.out)))}"
+    cfg = MergeConfig(tuple(map(str, args.inputs)), str(args.out), drop=args.drop)
+    return f"dataset: {merge(cfg)}"
 
 
 def _export(args: argparse.Namespace) -> str:

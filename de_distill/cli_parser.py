@@ -73,6 +73,13 @@ def _programs(value: str) -> tuple[str, ...]:
     return _checked_list(value, check_program, "program", PROGRAMS)
 
 
+def _names(value: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in value.split(",") if n.strip())
+    if not names:
+        raise argparse.ArgumentTypeError("empty list; write e.g. observation.physics")
+    return names
+
+
 def _fraction(value: str) -> float:
     try:
         number = float(value)
@@ -273,6 +280,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "joined)")
     me.add_argument("inputs", type=Path, nargs="+", help="dataset directories, in order")
     me.add_argument("--out", type=Path, required=True, help="output dataset directory")
+    me.add_argument("--drop", type=_names, default=(),
+                    help="comma-separated features to leave out, e.g. observation.physics "
+                         "(its size differs between scene conditions)")
 
     pu = add_command("publish", help="validate a dataset, write its card, push it to the hub")
     pu.add_argument("dataset", type=Path, help="dataset directory")

@@ -27,6 +27,30 @@ class MergeConfig:
     """Datasets to merge, in order; the first one's task is the merged dataset's task."""
     out: str
     """Output dataset directory (must not exist)."""
+    drop: tuple[str, ...] = ()
+    """Features left out of the merged dataset, e.g. ``observation.physics``, whose size
+    differs between scene conditions (a student trains without it)."""
+
+
+def _check_features(datasets: list, roots: list[Path], drop: tuple[str, ...]) -> None:
+    """A one-line error for the first feature that differs from the first dataset's (LeRobot
+    prints both feature tables whole), naming ``--drop`` where leaving it out is the fix."""
+    first = datasets[0].meta.features
+    for name in drop:
+        if all(name not in ds.meta.features for ds in datasets):
+            raise ValueError(f"--drop {name}: no input has it (features: {', '.join(first)})")
+    for root, ds in zip(roots[1:], datasets[1:], strict=True):
+        features = ds.meta.features
+        for name in sorted((set(first) | set(features)) - set(drop)):
+            a, b = first.get(name), features.get(name)
+            if _kind(a) != _kind(b):
+                raise ValueError(f"cannot merge {root}: its {name} is {_kind(b)}, "
+                                 f"{_kind(a)} in {roots[0]}; leave it out with --drop {name}")
+
+
+def _kind(feature: dict | None) -> str:
+    """A feature's dtype and shape as the merge error names them."""
+    return "missing" if feature is None else f"{feature['dtype']} {tuple(feature['shape'])}"
 
 
 def _joined_metadata(roots: list[Path]) -> dict:
@@ -56,7 +80,7 @@ def _joined_metadata(roots: list[Path]) -> dict:
 @writes_output("merge", lambda cfg, *_, **__: cfg.out)
 def merge(cfg: MergeConfig) -> Path:
     """Merge ``cfg.inputs`` into a new dataset at ``cfg.out``."""
-    from lerobot.datasets.dataset_tools import merge_datasets
+    from lerobot.datasets.dataset_tools import merge_datasets, modify_features
 
     from de_distill.datasets.verify import verify_dataset
 
@@ -67,9 +91,18 @@ def merge(cfg: MergeConfig) -> Path:
         raise FileExistsError(f"{out} exists; choose a new --out (a merge never overwrites)")
     datasets = [open_dataset(root) for root in roots]
     info = _joined_metadata(roots)
+    _check_features(datasets, roots, cfg.drop)
     partial = partial_path(out)
-    shutil.rmtree(partial, ignore_errors=True)
+    copies = partial.with_name(partial.name + "-inputs")  # the inputs without --drop's features
+    for path in (partial, copies):
+        shutil.rmtree(path, ignore_errors=True)
+    for i, ds in enumerate(datasets):
+        dropped = [name for name in cfg.drop if name in ds.meta.features]
+        if dropped:
+            datasets[i] = modify_features(ds, remove_features=dropped, output_dir=copies / str(i),
+                                          repo_id=f"local/{out.name}-{i}")
     merge_datasets(datasets, output_repo_id=f"local/{out.name}", output_dir=partial)
+    shutil.rmtree(copies, ignore_errors=True)
     (partial / METADATA_FILE).write_text(json.dumps(info, indent=1))
     lengths = [int(ds.meta.episodes[i]["length"]) for ds in datasets
                for i in range(ds.meta.total_episodes)]

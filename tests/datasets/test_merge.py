@@ -1,6 +1,8 @@
 import json
+import shutil
 
 from de_distill.cli import main
+from de_distill.datasets.features import METADATA_FILE
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.recording import read_metadata
 from de_distill.distill.views_settings import views_settings
@@ -37,3 +39,32 @@ def test_merge_refuses_different_views_and_an_existing_output(source, views, tmp
     assert main(["merge", str(views), str(views), "--out", str(out)]) == 2
     assert "exists; choose a new --out" in capsys.readouterr().err
     assert json.dumps(sorted(p.name for p in out.iterdir())) == '["keep.txt"]'
+
+
+def test_merge_names_a_differing_feature_and_leaves_it_out_on_request(views, tmp_path, capsys):
+    from lerobot.datasets.dataset_tools import modify_features
+
+    bare = tmp_path / "bare"  # the same episodes without the physics state
+    modify_features(open_dataset(views), remove_features="observation.physics",
+                    output_dir=bare, repo_id="local/bare")
+    shutil.copy(views / METADATA_FILE, bare / METADATA_FILE)
+    capsys.readouterr()  # LeRobot's progress bars
+    out = tmp_path / "both"
+    assert main(["merge", str(views), str(bare), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert (f"cannot merge {bare}: its observation.physics is missing, float64 (65,) in {views}; "
+            "leave it out with --drop observation.physics") in err
+    assert not out.exists()
+    assert main(["merge", str(views), str(bare), "--drop", "observation.nothing",
+                 "--out", str(out)]) == 2
+    assert "--drop observation.nothing: no input has it" in capsys.readouterr().err
+    assert main(["merge", str(views), str(bare), "--drop", "observation.physics",
+                 "--out", str(out)]) == 0
+    single, merged = open_dataset(views), open_dataset(out)
+    assert "observation.physics" not in merged.meta.features
+    assert merged.meta.total_frames == 2 * single.meta.total_frames
+    last = merged[len(merged) - 1]
+    for key in ("observation.state", "action", "observation.images.front_left"):
+        assert (last[key] == single[len(single) - 1][key]).all()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bare", "both"]
