@@ -53,6 +53,9 @@ class CollectConfig:
     """Stacks built into every episode's initial state, ``TOP-on-BOTTOM`` in order: a
     program's switch point (``stacked=("red-on-blue",)`` with task ``green-on-red`` is the
     second call of a triple stack)."""
+    released: bool = False
+    """With ``stacked``: the hand starts open just above the last stack's top object, where a
+    program call that switched on success leaves it (otherwise where the seed puts it)."""
     condition: str = "none"
     """Scene variation (``four-objects`` adds the magenta cube that two towers use)."""
     episodes: int = 10
@@ -95,11 +98,12 @@ class CollectConfig:
 def _options(cfg: CollectConfig) -> dict:
     """Every episode's reset options: the task and the stacks built into its start."""
     return {"task": parse_task(cfg.task),
-            "stacked": [StackTask.parse(pair).objects for pair in cfg.stacked]}
+            "stacked": [StackTask.parse(pair).objects for pair in cfg.stacked],
+            "released": cfg.released}
 
 
-FINISHED_SETTINGS = ("teacher", "sets", "task", "stacked", "condition", "episodes", "seed",
-                     "successful_only")
+FINISHED_SETTINGS = ("teacher", "sets", "task", "stacked", "released", "condition", "episodes",
+                     "seed", "successful_only")
 """What a finished dataset must have been collected with for ``--resume`` to accept it."""
 
 _WORKER_ENVS: dict[tuple, RGBStackingEnv] = {}
@@ -270,7 +274,7 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
         finally:
             bar.close()
     info = {"teacher": cfg.teacher, "sets": list(cfg.sets), "task": cfg.task,
-            "stacked": list(cfg.stacked), "condition": cfg.condition,
+            "stacked": list(cfg.stacked), "released": cfg.released, "condition": cfg.condition,
             "successful_only": cfg.successful_only, "seed": cfg.seed, "extra": cfg.extra}
     path = writer.finish(info)
     shutil.rmtree(staging.root)

@@ -16,7 +16,7 @@ from de_distill.sim.arena import (
     SceneLayout,
 )
 from de_distill.sim.backgrounds import PLAIN, Background, draw_background
-from de_distill.sim.initial_state import build_stack, sample_initial_state
+from de_distill.sim.initial_state import build_stack, release_above, sample_initial_state
 from de_distill.sim.lift import LiftTask
 from de_distill.sim.objects import (
     COLOURS,
@@ -95,7 +95,9 @@ class RGBStackingEnv(gym.Env):
 
     Reset options: ``task`` (``"stack red on blue"``, ``"green-on-red"``, a pair, ``"lift-red"``),
     ``object_set`` and ``condition`` (overrides for this and later episodes), ``stacked``
-    (``[(top, bottom), ...]``: stacks built into this episode's initial state, in order).
+    (``[(top, bottom), ...]``: stacks built into this episode's initial state, in order) and
+    ``released`` (with ``stacked``: the hand starts open just above the last stack's top
+    object, where a program call that switched on success leaves it).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -168,13 +170,17 @@ class RGBStackingEnv(gym.Env):
         if "condition" in options:
             self.config.condition = check_condition(options.pop("condition"))
         stacks = [StackTask.parse(tuple(pair)) for pair in options.pop("stacked", ())]
+        released = bool(options.pop("released", False))
+        if released and not stacks:
+            raise ValueError("reset option released puts the hand on the last stacked "
+                             "object: give stacked too")
         if "task" in options:
             task = parse_task(options.pop("task"))
             self._check_task_objects(task, self._scene_props(task))
             self.task = task
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; use task, object_set, "
-                             "condition, stacked")
+                             "condition, stacked, released")
         scene = self._ensure_scene(self._layout(self.np_random))
         recolored = self.task.distractors if self.config.condition == "recolor" else ()
         sample_initial_state(scene, self.np_random, hand_high=float(WORKSPACE_HIGH[2]),
@@ -182,6 +188,8 @@ class RGBStackingEnv(gym.Env):
         for stack in stacks:
             self._check_task_objects(stack, scene.object_names)
             build_stack(scene, stack.top, stack.bottom, self.config.settle_time)
+        if released:
+            release_above(scene, stacks[-1].top, self.np_random, self.config.settle_time)
         self._steps = 0
         self._held = 0
         self._rest_height = self._task_rest_height()

@@ -71,6 +71,19 @@ def build_stack(scene: Scene, top: str, bottom: str, settle_time: float) -> None
     settle(scene, settle_time)
 
 
+RELEASE_GAP = 0.02
+"""Height of the TCP above a just-released object's top (m)."""
+
+
+def release_above(scene: Scene, name: str, rng: np.random.Generator, settle_time: float) -> None:
+    """Put the open hand just above ``name``, centred, at a random yaw, as it is right after
+    releasing it; settle."""
+    top = scene.object_vertices(name)
+    pos = np.array([*top[:, :2].mean(0), top[:, 2].max() + RELEASE_GAP])
+    scene.set_hand_pose(pos, rng.uniform(-np.pi / 4, np.pi / 4))
+    settle(scene, settle_time)
+
+
 def uniform_quaternion(rng: np.random.Generator) -> np.ndarray:
     """A rotation drawn uniformly (a normalised 4-D Gaussian)."""
     q = rng.normal(size=4)

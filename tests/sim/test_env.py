@@ -309,3 +309,23 @@ def test_stacks_built_into_the_initial_state():
     assert is_stacked(env.scene, StackTask("green", "red"))
     with pytest.raises(ValueError, match="magenta.*four-objects"):
         env.reset(seed=4, options={"stacked": [("magenta", "red")]})
+
+
+def test_released_start_puts_the_open_hand_just_above_the_last_stack():
+    """``released``: where a call switched on success leaves the hand - open, centred just
+    above the object it stacked last, touching nothing - with the stacks standing."""
+    env = RGBStackingEnv(object_set="cubes", render_images=False)
+    for seed in range(3):
+        env.reset(seed=seed, options={"task": "green-on-red", "stacked": [("red", "blue")],
+                                      "released": True})
+        top = env.scene.object_vertices("red")
+        tcp = env.scene.tcp_pos()
+        np.testing.assert_allclose(tcp[:2], top[:, :2].mean(0), atol=0.01)
+        assert 0.0 < tcp[2] - top[:, 2].max() < 0.04
+        assert env.scene.grasped_object() is None and env.scene.opening() > 0.08
+        assert is_stacked(env.scene, StackTask("red", "blue"))  # robot-free: nothing touches it
+        for _ in range(10):  # still standing when the open hand rises
+            env.step(np.array([0.0, 0.0, 1.0, 0.0, -1.0]))
+        assert is_stacked(env.scene, StackTask("red", "blue"))
+    with pytest.raises(ValueError, match="released .* give stacked"):
+        env.reset(seed=0, options={"released": True})
