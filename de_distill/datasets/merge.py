@@ -92,6 +92,8 @@ def merge(cfg: MergeConfig) -> Path:
     datasets = [open_dataset(root) for root in roots]
     info = _joined_metadata(roots)
     _check_features(datasets, roots, cfg.drop)
+    lengths = [int(ds.meta.episodes[i]["length"]) for ds in datasets
+               for i in range(ds.meta.total_episodes)]
     partial = partial_path(out)
     copies = partial.with_name(partial.name + "-inputs")  # the inputs without --drop's features
     for path in (partial, copies):
@@ -104,8 +106,6 @@ def merge(cfg: MergeConfig) -> Path:
     merge_datasets(datasets, output_repo_id=f"local/{out.name}", output_dir=partial)
     shutil.rmtree(copies, ignore_errors=True)
     (partial / METADATA_FILE).write_text(json.dumps(info, indent=1))
-    lengths = [int(ds.meta.episodes[i]["length"]) for ds in datasets
-               for i in range(ds.meta.total_episodes)]
     verify_dataset(partial, lengths)
     partial.replace(out)
     return out
