@@ -40,7 +40,7 @@ def run(policy_spec: str, stacked: str, task: str, object_set: str, episodes: in
     records = []
     for i in range(episodes):
         obs, _ = env.reset(seed=EVAL_SEED + i,
-                           options={"task": goal, "stacked": [StackTask.parse(stacked).objects]})
+                           options={"task": goal, "stacked": [stacked]})
         policy.reset(goal)
         hand = []
         for _ in range(steps):

@@ -31,7 +31,6 @@ from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.seeds import COLLECT_SEED
-from de_distill.sim.task import StackTask
 from de_distill.sim.tasks import parse_task
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import act_checked
@@ -98,7 +97,7 @@ class CollectConfig:
 def _options(cfg: CollectConfig) -> dict:
     """Every episode's reset options: the task and the stacks built into its start."""
     return {"task": parse_task(cfg.task),
-            "stacked": [StackTask.parse(pair).objects for pair in cfg.stacked],
+            "stacked": list(cfg.stacked),
             "released": cfg.released}
 
 

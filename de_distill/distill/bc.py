@@ -41,7 +41,7 @@ from de_distill.resume import report_run_complete
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.seeds import dagger_seed
-from de_distill.sim.tasks import StackTask, parse_task
+from de_distill.sim.tasks import parse_task
 
 
 @dataclass
@@ -160,7 +160,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     task = parse_task(settings["trained_task"])
     if cfg.dagger_stacked:  # one reset checks the stacks against the task and the scene
         RGBStackingEnv(render_images=False).reset(seed=0, options={
-            "task": task, "stacked": [StackTask.parse(p).objects for p in cfg.dagger_stacked]})
+            "task": task, "stacked": list(cfg.dagger_stacked)})
     sets = cfg.eval_sets or tuple(source.get("sets", ("cubes",)))
     config_cls, policy_cls = ARCHITECTURES[cfg.arch]
     cameras = tuple(c for c in CAMERA_NAMES if camera_key(c) in dataset.meta.features)

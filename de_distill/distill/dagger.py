@@ -7,7 +7,7 @@ import numpy as np
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.policy_teacher import StudentTeacher
 from de_distill.sim.env import RGBStackingEnv
-from de_distill.sim.tasks import StackTask, Task
+from de_distill.sim.tasks import Task
 from de_distill.teachers import make_teacher
 
 
@@ -18,7 +18,6 @@ def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...
     """``episodes`` student episodes over ``sets`` (seeds from ``seed``): the student's views
     uint8 (n, cams, H, W, 3), states and the teacher's actions, and the student's success
     rate. Every second episode (the odd ones) starts with the ``stacked`` pairs built."""
-    stacks = [StackTask.parse(pair).objects for pair in stacked]
     images, states, actions, wins = [], [], [], 0
     teacher = make_teacher(teacher_spec)
     for i in range(episodes):
@@ -27,7 +26,7 @@ def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...
         for agent in (student, teacher):
             agent.bind(env)
         obs, _ = env.reset(seed=seed + i,
-                           options={"task": task, "stacked": stacks if i % 2 else []})
+                           options={"task": task, "stacked": list(stacked) if i % 2 else []})
         student.reset(task)
         teacher.reset(task)
         for _ in range(env.config.max_steps):

@@ -95,7 +95,8 @@ class RGBStackingEnv(gym.Env):
 
     Reset options: ``task`` (``"stack red on blue"``, ``"green-on-red"``, a pair, ``"lift-red"``),
     ``object_set`` and ``condition`` (overrides for this and later episodes), ``stacked``
-    (``[(top, bottom), ...]``: stacks built into this episode's initial state, in order) and
+    (``[(top, bottom), ...]`` or ``["TOP-on-BOTTOM", ...]``: stacks built into this episode's
+    initial state, in order) and
     ``released`` (with ``stacked``: the hand starts open just above the last stack's top
     object, where a program call that switched on success leaves it).
     """
@@ -169,7 +170,7 @@ class RGBStackingEnv(gym.Env):
             self.config.object_set = check_object_set(options.pop("object_set"))
         if "condition" in options:
             self.config.condition = check_condition(options.pop("condition"))
-        stacks = [StackTask.parse(tuple(pair)) for pair in options.pop("stacked", ())]
+        stacks = [StackTask.parse(pair) for pair in options.pop("stacked", ())]
         released = bool(options.pop("released", False))
         if released and not stacks:
             raise ValueError("reset option released puts the hand on the last stacked "

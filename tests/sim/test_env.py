@@ -307,6 +307,9 @@ def test_stacks_built_into_the_initial_state():
     np.testing.assert_allclose(env.scene.object_pos("green"), plain_green, atol=2e-3)
     env.reset(seed=4, options={"stacked": [("red", "blue"), ("green", "red")]})
     assert is_stacked(env.scene, StackTask("green", "red"))
+    built = env.scene.get_state()
+    env.reset(seed=4, options={"stacked": ["red-on-blue", "green-on-red"]})  # as the CLI says
+    np.testing.assert_array_equal(env.scene.get_state(), built)
     with pytest.raises(ValueError, match="magenta.*four-objects"):
         env.reset(seed=4, options={"stacked": [("magenta", "red")]})
 
