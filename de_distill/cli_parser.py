@@ -246,8 +246,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="stacks built into every episode's start, TOP-on-BOTTOM in order (a "
                          "program's switch point: --stacked red-on-blue --task green-on-red)")
     co.add_argument("--released", action="store_true",
-                    help="with --stacked: the hand starts open just above the last stack's top "
-                         "object, as a call that switched on success leaves it")
+                    help="with --stacked: the hand starts open over the last stack's top object, "
+                         "the fingers beside its top or just above, as a call that switched "
+                         "on success leaves it")
     co.add_argument("--condition", choices=CONDITIONS, default="none",
                     help="scene variation (four-objects: the magenta cube two towers use)")
     co.add_argument("--episodes", type=_positive, default=10, help="episodes to keep")

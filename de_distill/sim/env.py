@@ -97,8 +97,9 @@ class RGBStackingEnv(gym.Env):
     ``object_set`` and ``condition`` (overrides for this and later episodes), ``stacked``
     (``[(top, bottom), ...]`` or ``["TOP-on-BOTTOM", ...]``: stacks built into this episode's
     initial state, in order) and
-    ``released`` (with ``stacked``: the hand starts open just above the last stack's top
-    object, where a program call that switched on success leaves it).
+    ``released`` (with ``stacked``: the hand starts open over the last stack's top object,
+    the fingers beside its top or just above, where a program call that switched on success
+    leaves it).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}

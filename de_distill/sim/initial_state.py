@@ -71,17 +71,51 @@ def build_stack(scene: Scene, top: str, bottom: str, settle_time: float) -> None
     settle(scene, settle_time)
 
 
-RELEASE_GAP = 0.02
-"""Height of the TCP above a just-released object's top (m)."""
+RELEASE_HEIGHTS = (-0.02, 0.025)
+"""Range of the TCP's height above a just-released object's top (m): a call that switched
+on success ends with the fingers still beside the object or just above it."""
+RELEASE_OFFSET = 0.005
+"""Largest horizontal offset of the TCP from a just-released object's centre (m)."""
+RELEASE_STEP = 0.005
+"""How far a drawn hand pose is raised while its fingers would touch something (m)."""
 
 
 def release_above(scene: Scene, name: str, rng: np.random.Generator, settle_time: float) -> None:
-    """Put the open hand just above ``name``, centred, at a random yaw, as it is right after
-    releasing it; settle."""
-    top = scene.object_vertices(name)
-    pos = np.array([*top[:, :2].mean(0), top[:, 2].max() + RELEASE_GAP])
-    scene.set_hand_pose(pos, rng.uniform(-np.pi / 4, np.pi / 4))
+    """Put the open hand where a call that switched on success leaves it: over ``name``'s
+    centre within a few mm, closing across the object's narrowest section (the way it was
+    held), the TCP drawn from beside the object's top to just above it and raised where the
+    fingers would touch anything; settle."""
+    verts = scene.object_vertices(name)
+    pos = np.array([*verts[:, :2].mean(0) + rng.uniform(-RELEASE_OFFSET, RELEASE_OFFSET, 2),
+                    verts[:, 2].max() + rng.uniform(*RELEASE_HEIGHTS)])
+    yaw = grasp_yaw(verts, rng)
+    scene.set_hand_pose(pos, yaw)
+    mujoco.mj_forward(scene.model, scene.data)
+    while hand_touches(scene):
+        pos[2] += RELEASE_STEP
+        scene.set_hand_pose(pos, yaw)
+        mujoco.mj_forward(scene.model, scene.data)
     settle(scene, settle_time)
+
+
+def grasp_yaw(vertices: np.ndarray, rng: np.random.Generator, tolerance: float = 0.004) -> float:
+    """A wrist yaw whose closing direction crosses the narrowest horizontal section of an
+    object with these vertices; one drawn at random where several are within ``tolerance``
+    (m) of the narrowest (a cube has two)."""
+    angles = np.linspace(-np.pi / 2, np.pi / 2, 180, endpoint=False)
+    widths = np.ptp(vertices[:, :2] @ np.stack([np.cos(angles), np.sin(angles)]), axis=0)
+    narrowest = (widths <= np.roll(widths, 1)) & (widths <= np.roll(widths, -1)) \
+        & (widths <= widths.min() + tolerance)
+    return float(rng.choice(angles[narrowest]))
+
+
+def hand_touches(scene: Scene) -> bool:
+    """Whether any part of the hand penetrates an object or the basket."""
+    con = scene.data.contact
+    n = scene.data.ncon
+    robot = np.isin(con.geom1[:n], list(scene.robot_geoms)) \
+        != np.isin(con.geom2[:n], list(scene.robot_geoms))
+    return bool(np.any(robot & (con.dist[:n] < 0)))
 
 
 def uniform_quaternion(rng: np.random.Generator) -> np.ndarray:

@@ -314,21 +314,30 @@ def test_stacks_built_into_the_initial_state():
         env.reset(seed=4, options={"stacked": [("magenta", "red")]})
 
 
-def test_released_start_puts_the_open_hand_just_above_the_last_stack():
-    """``released``: where a call switched on success leaves the hand - open, centred just
-    above the object it stacked last, touching nothing - with the stacks standing."""
+def test_released_start_puts_the_open_hand_where_a_successful_call_leaves_it():
+    """``released``: where a call switched on success leaves the hand - open, over the object
+    it stacked last, closing across its faces, the fingers beside its top or just above it,
+    touching nothing - with the stacks standing."""
     env = RGBStackingEnv(object_set="cubes", render_images=False)
-    for seed in range(3):
+    heights = []
+    for seed in range(8):
         env.reset(seed=seed, options={"task": "green-on-red", "stacked": [("red", "blue")],
                                       "released": True})
         top = env.scene.object_vertices("red")
         tcp = env.scene.tcp_pos()
-        np.testing.assert_allclose(tcp[:2], top[:, :2].mean(0), atol=0.01)
-        assert 0.0 < tcp[2] - top[:, 2].max() < 0.04
+        np.testing.assert_allclose(tcp[:2], top[:, :2].mean(0), atol=0.008)
+        heights.append(tcp[2] - top[:, 2].max())
+        # The cube rests on a face: a horizontal axis of it fixes the yaws a grasp closes at.
+        axes = env.scene.data.xmat[env.scene.object_body["red"]].reshape(3, 3)
+        side = axes[:, np.argmin(np.abs(axes[2]))]
+        face_yaw = np.arctan2(side[1], side[0])
+        off = (env.scene.tcp_yaw() - face_yaw) % (np.pi / 2)
+        assert min(off, np.pi / 2 - off) < np.radians(3)
         assert env.scene.grasped_object() is None and env.scene.opening() > 0.08
         assert is_stacked(env.scene, StackTask("red", "blue"))  # robot-free: nothing touches it
         for _ in range(10):  # still standing when the open hand rises
             env.step(np.array([0.0, 0.0, 1.0, 0.0, -1.0]))
         assert is_stacked(env.scene, StackTask("red", "blue"))
+    assert -0.021 < min(heights) < 0.0 < 0.01 < max(heights) < 0.026  # beside it and above it
     with pytest.raises(ValueError, match="released .* give stacked"):
         env.reset(seed=0, options={"released": True})

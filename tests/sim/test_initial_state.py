@@ -1,0 +1,44 @@
+import mujoco
+import numpy as np
+import pytest
+
+from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.initial_state import grasp_yaw, hand_touches
+from tests.sim.helpers import park_hand, stacked_cubes
+
+
+def test_grasp_yaw_closes_across_the_narrowest_section():
+    """A 2 x 6 cm bar closes across its 2 cm side; a square closes across either side."""
+    rng = np.random.default_rng(0)
+    bar = np.array([[x, y, z] for x in (-0.01, 0.01) for y in (-0.03, 0.03) for z in (0, 0.02)])
+    assert abs(grasp_yaw(bar, rng)) < np.radians(1)  # closing along x
+    turn = np.radians(30)
+    rot = np.array([[np.cos(turn), -np.sin(turn), 0], [np.sin(turn), np.cos(turn), 0], [0, 0, 1]])
+    assert abs(grasp_yaw(bar @ rot.T, rng) - turn) < np.radians(1)
+    square = bar * [3, 1, 1]
+    assert {round(np.degrees(grasp_yaw(square, rng))) % 180 for _ in range(20)} == {0, 90}
+
+
+def test_hand_touches_counts_penetration_only():
+    """The open hand around the top cube of a stack touches nothing; through it, it does."""
+    env = RGBStackingEnv(object_set="cubes", render_images=False)
+    env.reset(seed=0)
+    stacked_cubes(env)
+    top = env.scene.object_pos("red")
+    for offset, touches in (([0, 0, 0], False), ([0.04, 0, 0], True)):
+        park_hand(env, top + offset, yaw=0.0)  # the fingers beside the cube / one through it
+        mujoco.mj_forward(env.scene.model, env.scene.data)
+        assert hand_touches(env.scene) is touches
+    env.close()
+
+
+@pytest.mark.parametrize("object_set", ["set1", "set2", "set3", "set4", "set5"])
+def test_released_start_leaves_the_hand_clear_of_every_shape(object_set):
+    """Drawn beside the top of any shape, the hand is raised until it touches nothing."""
+    env = RGBStackingEnv(object_set=object_set, render_images=False)
+    for seed in range(3):
+        env.reset(seed=seed, options={"task": "green-on-red", "stacked": ["red-on-blue"],
+                                      "released": True})
+        assert not hand_touches(env.scene)
+        assert env.scene.tcp_pos()[2] > env.scene.object_vertices("red")[:, 2].max() - 0.021
+    env.close()
