@@ -1,0 +1,55 @@
+#!/bin/bash
+# The program-aware executor of the README's "Dispatcher programs" (issue 21), from a finished
+# `make demo`: switch-point episodes of the teacher and of the scripted expert, rendered
+# through the dispatcher, merged with the demo's views, and behaviour cloning in rounds from
+# the demo student's weights. Every stage is skipped once finished, so a re-run resumes.
+#
+#   bash docs/program_rounds.sh [WORKDIR]      # from the repository root; WORKDIR: runs/programs
+#   python bench/programs.py --policy checkpoint:WORKDIR/student_r4/last --episodes 50
+set -euo pipefail
+ROOT=$(pwd)
+DD=$ROOT/.venv/bin/de-distill
+DEMO=$ROOT/outputs/demo
+WORK=${1:-runs/programs}
+export MUJOCO_GL=${MUJOCO_GL:-egl}
+test -e "$DEMO/student/best" || { echo "error: $DEMO/student/best not found; run make demo first"; exit 2; }
+mkdir -p "$WORK" && cd "$WORK"
+SETS=cubes,set1,set2,set3,set4,set5
+S15=set1,set2,set3,set4,set5
+BC="--batch-size 128 --lr 3e-4 --eval-every 0 --no-final-eval"
+
+stage() { echo "=== $(date +%T) $*"; }
+col() { local out=$1; shift; [ -e "$out.done" ] || { $DD collect --out "$out" --successful-only --workers 2 "$@"; touch "$out.done"; }; }
+ren() { [ -e "$2.done" ] || { $DD render --input "$1" --out "$2"; touch "$2.done"; }; }
+mrg() { local out=$1; shift; [ -e "$out.done" ] || { $DD merge --out "$out" "$@"; touch "$out.done"; }; }
+bc() { local out=$1; shift; [ -e "$out.done" ] || { $DD train --out "$out" $BC "$@"; touch "$out.done"; }; }
+
+stage "round 0: the red-on-blue teacher onto a tower (hindsight)"
+col tower_eps --teacher pretrained --stacked blue-on-green --task red-on-blue --sets cubes --episodes 100
+ren tower_eps tower_views
+mrg views_A "$DEMO/teacher_views" tower_views
+bc student_towers --dataset views_A --init-from "$DEMO/student/best" --steps 2000
+
+stage "round 1: the scripted expert onto a tower (privileged)"
+col sx1_eps --teacher scripted --stacked blue-on-green --task red-on-blue --sets cubes --episodes 100 --seed 2000
+ren sx1_eps sx1_views
+mrg views_B views_A sx1_views
+bc student_sx1 --dataset views_B --init-from student_towers/last --steps 1500
+
+stage "round 2: the expert onto a tower on every set, and beside a tower"
+col sx2a_eps --teacher scripted --stacked blue-on-green --task red-on-blue --sets $SETS --episodes 150 --seed 3000
+col sx2b_eps --teacher scripted --stacked green-on-magenta --task red-on-blue --condition four-objects --sets $SETS --episodes 120 --seed 4000
+ren sx2a_eps sx2a_views
+ren sx2b_eps sx2b_views
+mrg views_C --drop observation.physics views_B sx2a_views sx2b_views
+bc student_sx2 --dataset views_C --init-from student_sx1/last --steps 1500
+
+stage "round 4: the expert from released starts (onto / beside a tower) and single stacks on sets 1-5"
+col rel_a_eps --teacher scripted --stacked blue-on-green --task red-on-blue --sets $SETS --released --episodes 200 --seed 5000
+col rel_b_eps --teacher scripted --stacked green-on-magenta --task red-on-blue --condition four-objects --sets $SETS --released --episodes 150 --seed 6000
+col one_a_eps --teacher scripted --task red-on-blue --sets $S15 --episodes 150 --seed 8000
+col one_b_eps --teacher scripted --task red-on-blue --condition four-objects --sets $S15 --episodes 100 --seed 9000
+for d in rel_a rel_b one_a one_b; do ren ${d}_eps ${d}_views; done
+mrg views_D4 --drop observation.physics views_C rel_a_views rel_b_views one_a_views one_b_views
+bc student_r4 --dataset views_D4 --init-from student_sx2/last --steps 1500
+stage "done: $WORK/student_r4/last"
