@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 
 from de_distill.sim.arena import BASKET_CENTRE, prop_rgba
+from de_distill.sim.grasp_axes import GRASP_ANGLES, narrowest_axes
 from de_distill.sim.objects import RGBA
 from de_distill.sim.scene import Scene
 
@@ -89,12 +90,12 @@ def release_above(scene: Scene, name: str, rng: np.random.Generator, settle_time
     pos = np.array([*verts[:, :2].mean(0) + rng.uniform(-RELEASE_OFFSET, RELEASE_OFFSET, 2),
                     verts[:, 2].max() + rng.uniform(*RELEASE_HEIGHTS)])
     yaw = grasp_yaw(verts, rng)
-    scene.set_hand_pose(pos, yaw)
-    mujoco.mj_forward(scene.model, scene.data)
-    while hand_touches(scene):
-        pos[2] += RELEASE_STEP
+    while True:
         scene.set_hand_pose(pos, yaw)
         mujoco.mj_forward(scene.model, scene.data)
+        if not hand_touches(scene):
+            break
+        pos[2] += RELEASE_STEP
     settle(scene, settle_time)
 
 
@@ -102,11 +103,8 @@ def grasp_yaw(vertices: np.ndarray, rng: np.random.Generator, tolerance: float =
     """A wrist yaw whose closing direction crosses the narrowest horizontal section of an
     object with these vertices; one drawn at random where several are within ``tolerance``
     (m) of the narrowest (a cube has two)."""
-    angles = np.linspace(-np.pi / 2, np.pi / 2, 180, endpoint=False)
-    widths = np.ptp(vertices[:, :2] @ np.stack([np.cos(angles), np.sin(angles)]), axis=0)
-    narrowest = (widths <= np.roll(widths, 1)) & (widths <= np.roll(widths, -1)) \
-        & (widths <= widths.min() + tolerance)
-    return float(rng.choice(angles[narrowest]))
+    _, narrowest = narrowest_axes(vertices, GRASP_ANGLES, tolerance)
+    return float(rng.choice(GRASP_ANGLES[narrowest]))
 
 
 def hand_touches(scene: Scene) -> bool:

@@ -15,6 +15,7 @@ from de_distill.sim.env import (
     WORKSPACE_LOW,
     RGBStackingEnv,
 )
+from de_distill.sim.grasp_axes import GRASP_ANGLES, narrowest_axes
 from de_distill.sim.lift import LiftTask
 from de_distill.sim.scene import Scene
 from de_distill.sim.task import StackTask, is_stacked
@@ -69,8 +70,7 @@ class ExpertConfig:
     """Height of the TCP above the stacked object after release (m)."""
     lift_clearance: float = 0.08
     """How far above its resting height a lifted object's centre is raised and held (m)."""
-    angles: np.ndarray = field(
-        default_factory=lambda: np.linspace(-np.pi / 2, np.pi / 2, 180, endpoint=False))
+    angles: np.ndarray = field(default_factory=GRASP_ANGLES.copy)
     """Candidate closing directions (rad), one period of the two-finger symmetry."""
 
 
@@ -95,13 +95,7 @@ def plan_grasp(
     Picking the nearest of equally good axes (a cube has two, 90 degrees apart) keeps labels
     consistent for identical-looking states, which behaviour cloning needs.
     """
-    xy = vertices[:, :2]
-    dirs = np.stack([np.cos(cfg.angles), np.sin(cfg.angles)], axis=1)
-    proj = xy @ dirs.T
-    widths = proj.max(0) - proj.min(0)
-    local_min = (widths <= np.roll(widths, 1)) & (widths <= np.roll(widths, -1))
-    best = widths[local_min].min()
-    good = local_min & (widths <= best + cfg.axis_tolerance)
+    widths, good = narrowest_axes(vertices, cfg.angles, cfg.axis_tolerance)
     candidates = np.flatnonzero(good)
     # A closing direction and its opposite are the same grasp: both yaws within the limits count.
     yaws = cfg.angles[candidates]
@@ -110,9 +104,9 @@ def plan_grasp(
     yaws = np.where(yaws > np.pi / 2 + 1e-9, yaws - np.pi, yaws)
     best_k = int(np.argmin(np.abs(yaws - current_yaw)))
     k, yaw = candidates[best_k], float(yaws[best_k])
-    u = dirs[k]
+    u = np.array([np.cos(cfg.angles[k]), np.sin(cfg.angles[k])])
     v = np.array([-u[1], u[0]])
-    along = xy @ u
+    along = vertices[:, :2] @ u
     centre = u * (along.max() + along.min()) / 2 + v * float(com[:2] @ v)
     return GraspPlan(yaw, float(widths[k]), centre)
 
