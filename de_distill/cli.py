@@ -44,6 +44,13 @@ def _collect(args: argparse.Namespace) -> str:
     return f"dataset: {collect(_config(CollectConfig, args, use_videos=not args.images))}"
 
 
+def _handovers(args: argparse.Namespace) -> str:
+    start_fork_server()
+    from de_distill.eval.handovers import HandoverConfig, record_handovers
+
+    return f"starts: {record_handovers(_config(HandoverConfig, args))}"
+
+
 def _render(args: argparse.Namespace) -> str:
     start_fork_server()  # the dataset writer's process
     from de_distill.datasets.render import RenderConfig, render_dataset
@@ -126,6 +133,7 @@ def _migrate(args: argparse.Namespace) -> str:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], str]] = {
     "demo": _demo, "collect": _collect, "render": _render, "train": _train,
+    "handovers": _handovers,
     "finetune": _finetune, "merge": _merge, "publish": _publish, "export": _export,
     "import": _import,
     "migrate": _migrate, "eval": _evaluate}

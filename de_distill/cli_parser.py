@@ -80,6 +80,16 @@ def _names(value: str) -> tuple[str, ...]:
     return names
 
 
+def _steps(value: str) -> tuple[int, ...]:
+    try:
+        steps = tuple(int(n) for n in value.split(",") if n.strip())
+    except ValueError:
+        steps = ()
+    if not steps or min(steps) < 0:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a list of steps; write e.g. 0,10,20")
+    return steps
+
+
 def _fraction(value: str) -> float:
     try:
         number = float(value)
@@ -162,6 +172,8 @@ EXAMPLES = {
             "--out outputs/eval",
     "collect": "de-distill collect --teacher pretrained --sets cubes,set1 --episodes 50 "
                "--out data/teacher",
+    "handovers": "de-distill handovers --policy checkpoint:runs/de/best --program triple-stack "
+                 "--out data/handovers.npz",
     "render": "de-distill render --input data/teacher --out data/views --backend color",
     "merge": "de-distill merge data/views data/tower_views --out data/views_and_towers",
     "publish": "de-distill publish data/views --repo-id USER/rgb-stacking-views --dry-run",
@@ -249,6 +261,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --stacked: the hand starts open over the last stack's top object, "
                          "the fingers beside its top or just above, as a call that switched "
                          "on success leaves it")
+    co.add_argument("--starts", type=Path, default=None,
+                    help="a starts file (de-distill handovers): attempt A continues from its "
+                         "recorded state A, with its seed, set, condition and task")
     co.add_argument("--condition", choices=CONDITIONS, default="none",
                     help="scene variation (four-objects: the magenta cube two towers use)")
     co.add_argument("--episodes", type=_positive, default=10, help="episodes to keep")
@@ -264,6 +279,23 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--max-attempts", type=_positive, default=None,
                     help="give up after this many attempts (default 10 x episodes)")
     co.add_argument("--repo-id", default="", help="LeRobot repo id stored in the dataset")
+
+    ho = add_command("handovers", help="record where an executor's program calls hand over "
+                                       "(starts for collect --starts)")
+    ho.add_argument("--policy", required=True,
+                    help="the executor: checkpoint:PATH, lerobot:PATH, scripted, ...")
+    ho.add_argument("--program", choices=tuple(PROGRAMS), default="triple-stack",
+                    help="program to run")
+    ho.add_argument("--sets", type=_sets, default=_sets("cubes"), help=SETS_HELP)
+    ho.add_argument("--episodes", type=_positive, default=100, help="program episodes to run")
+    ho.add_argument("--seed", type=int, default=200_000,
+                    help="seed of the first episode (keep it apart from evaluation seeds)")
+    ho.add_argument("--switch", choices=SWITCH_RULES, default="success",
+                    help="when the program moves to its next call")
+    ho.add_argument("--at", type=_steps, default=(0, 10, 20),
+                    help="steps into each later call at which to keep the state (0,10,20)")
+    ho.add_argument("--workers", type=_positive, default=2, help="rollout processes")
+    ho.add_argument("--out", type=Path, required=True, help="the starts file to write (.npz)")
 
     re_ = add_command("render", help="re-render a dataset through the dispatcher")
     re_.add_argument("--input", type=Path, required=True, help="source LeRobot dataset")

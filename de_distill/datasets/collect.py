@@ -31,6 +31,8 @@ from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.seeds import COLLECT_SEED
+from de_distill.sim.starts import EpisodeStart, load_starts
+from de_distill.sim.task import StackTask, is_stacked
 from de_distill.sim.tasks import parse_task
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import act_checked
@@ -55,6 +57,11 @@ class CollectConfig:
     released: bool = False
     """With ``stacked``: the hand starts open just above the last stack's top object, where a
     program call that switched on success leaves it (otherwise where the seed puts it)."""
+    starts: str = ""
+    """A starts file (``de-distill handovers``): attempt ``a`` continues from its entry ``a``
+    (physics state, seed, set, condition and task from the file; ``sets``, ``task``, ``seed``
+    and ``condition`` are not used), and succeeds only if the entry's earlier stacks still
+    stand at the end."""
     condition: str = "none"
     """Scene variation (``four-objects`` adds the magenta cube that two towers use)."""
     episodes: int = 10
@@ -85,24 +92,64 @@ class CollectConfig:
     def validate(self) -> None:
         if self.episodes < 1:
             raise ValueError("--episodes must be at least 1")
+        if self.starts and (self.stacked or self.released):
+            raise ValueError("--starts continues from recorded states: give it without "
+                             "--stacked or --released")
         for s in self.sets:
             check_object_set(s)
-        # One reset checks the task, the condition, the stacks and that the scene holds
-        # their objects.
-        RGBStackingEnv(object_set=self.sets[0], render_images=False,
-                       condition=self.condition).reset(seed=self.seed, options=_options(self))
+        # One reset checks the task, the condition, the stacks (or the first start) and that
+        # the scene holds their objects.
+        attempt = _attempt(self, 0)
+        RGBStackingEnv(object_set=attempt.object_set, render_images=False,
+                       condition=attempt.condition).reset(seed=attempt.seed,
+                                                          options=attempt.options)
         make_teacher(self.teacher)  # unknown specs fail before any process starts
 
+    def scene_condition(self) -> str:
+        """The condition every episode runs in (a starts file's own, with ``starts``)."""
+        return _load_starts(self.starts)[1] if self.starts else self.condition
 
-def _options(cfg: CollectConfig) -> dict:
-    """Every episode's reset options: the task and the stacks built into its start."""
-    return {"task": parse_task(cfg.task),
-            "stacked": list(cfg.stacked),
-            "released": cfg.released}
+    def attempts(self) -> int:
+        """How many attempts there may be (0: no bound but ``max_attempts``)."""
+        return len(_load_starts(self.starts)[0]) if self.starts else 0
 
 
-FINISHED_SETTINGS = ("teacher", "sets", "task", "stacked", "released", "condition", "episodes",
-                     "seed", "successful_only")
+@dataclass(frozen=True)
+class _Attempt:
+    """How one attempt starts, and the stacks that must stand at its end."""
+
+    object_set: str
+    condition: str
+    seed: int
+    options: dict
+    keep: tuple[str, ...] = ()
+
+
+_STARTS: dict[str, tuple[list[EpisodeStart], str]] = {}
+
+
+def _load_starts(path: str) -> tuple[list[EpisodeStart], str]:
+    if path not in _STARTS:
+        _STARTS[path] = load_starts(path)
+    return _STARTS[path]
+
+
+def _attempt(cfg: CollectConfig, attempt: int) -> _Attempt:
+    """Attempt ``attempt``'s set, condition, seed and reset options (the task and the stacks
+    built into its start, or the recorded state it continues from)."""
+    if cfg.starts:
+        starts, condition = _load_starts(cfg.starts)
+        start = starts[attempt]
+        return _Attempt(start.object_set, condition, start.seed,
+                        {"task": parse_task(start.task), "start_state": start.physics},
+                        start.keep)
+    return _Attempt(cfg.sets[attempt % len(cfg.sets)], cfg.condition, cfg.seed + attempt,
+                    {"task": parse_task(cfg.task), "stacked": list(cfg.stacked),
+                     "released": cfg.released})
+
+
+FINISHED_SETTINGS = ("teacher", "sets", "task", "stacked", "released", "starts", "condition",
+                     "episodes", "seed", "successful_only")
 """What a finished dataset must have been collected with for ``--resume`` to accept it."""
 
 _WORKER_ENVS: dict[tuple, RGBStackingEnv] = {}
@@ -112,21 +159,21 @@ _WORKER_TEACHERS: dict[str, object] = {}
 
 def rollout_attempt(cfg: CollectConfig, attempt: int) -> tuple[EpisodeMeta, dict | None]:
     """Roll out one attempt in a worker: its metadata, and its frames if they are kept."""
-    object_set = cfg.sets[attempt % len(cfg.sets)]
-    key = (object_set, cfg.image_size, cfg.condition)
+    start = _attempt(cfg, attempt)
+    object_set = start.object_set
+    key = (object_set, cfg.image_size, start.condition)
     env = _WORKER_ENVS.get(key)
     if env is None:
         env = _WORKER_ENVS[key] = RGBStackingEnv(object_set=object_set, image_size=cfg.image_size,
-                                                 condition=cfg.condition)
+                                                 condition=start.condition)
     teacher = _WORKER_TEACHERS.get(cfg.teacher)
     if teacher is None:
         teacher = _WORKER_TEACHERS[cfg.teacher] = make_teacher(cfg.teacher)
         if "torch" in sys.modules:  # a policy teacher: batch-1 inference, more threads contend
             sys.modules["torch"].set_num_threads(1)
     teacher.bind(env)
-    options = _options(cfg)
-    task, seed = options["task"], cfg.seed + attempt
-    obs, info = env.reset(seed=seed, options=options)
+    task, seed = start.options["task"], start.seed
+    obs, info = env.reset(seed=seed, options=start.options)
     teacher.reset(task)
     rows: dict[str, list] = {k: [] for k in (STATE, PHYSICS, ACTION, REWARD, SUCCESS, DONE)}
     rows.update({camera_key(c): [] for c in CAMERA_NAMES})
@@ -143,7 +190,8 @@ def rollout_attempt(cfg: CollectConfig, attempt: int) -> tuple[EpisodeMeta, dict
         rows[DONE].append([terminated or truncated])
         if terminated or truncated:
             break
-    success = bool(info["success"])
+    success = bool(info["success"]) and all(
+        is_stacked(env.scene, StackTask.parse(stack), ignore_robot=True) for stack in start.keep)
     meta = EpisodeMeta(attempt=attempt, seed=seed, object_set=object_set,
                        objects=info["objects"], task=task.text, teacher=teacher.name,
                        success=success, length=len(rows[ACTION]))
@@ -212,13 +260,15 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
     _check_resume(cfg, staging)
     done = staging.done()
     probe = RGBStackingEnv(object_set=cfg.sets[0], image_size=cfg.image_size,
-                           condition=cfg.condition)
+                           condition=cfg.scene_condition())
     features = recording_features(list(CAMERA_NAMES), cfg.image_size,
                                   probe.scene.state_size(), cfg.use_videos)
     probe.close()
     writer = DatasetWriter(out, cfg.repo_id or f"local/{out.name}", 20, features,
                            use_videos=cfg.use_videos, vcodec=cfg.vcodec)
     max_attempts = cfg.max_attempts or 10 * cfg.episodes
+    if cfg.attempts():
+        max_attempts = min(max_attempts, cfg.attempts())
     bar = tqdm(total=cfg.episodes, desc=f"collect {cfg.teacher}", unit="ep", disable=not progress)
     written, next_write, next_attempt = 0, 0, 0
     in_flight: dict[Future, int] = {}
@@ -248,6 +298,11 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
                     job = (pool.submit(rollout_attempt, cfg, next_attempt) if cfg.ray else
                            pool.submit(run_attempt, cfg, next_attempt, str(staging.root)))
                     in_flight[job] = next_attempt
+                if not in_flight and cfg.attempts():
+                    raise RuntimeError(
+                        f"only {written + kept} of {cfg.episodes} episodes from the "
+                        f"{cfg.attempts()} starts in {cfg.starts}; lower --episodes or record "
+                        "more starts")
                 if not in_flight:
                     raise RuntimeError(
                         f"only {written + kept} of {cfg.episodes} episodes after {max_attempts} "
@@ -273,7 +328,8 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
         finally:
             bar.close()
     info = {"teacher": cfg.teacher, "sets": list(cfg.sets), "task": cfg.task,
-            "stacked": list(cfg.stacked), "released": cfg.released, "condition": cfg.condition,
+            "stacked": list(cfg.stacked), "released": cfg.released, "starts": cfg.starts,
+            "condition": cfg.scene_condition(),
             "successful_only": cfg.successful_only, "seed": cfg.seed, "extra": cfg.extra}
     path = writer.finish(info)
     shutil.rmtree(staging.root)

@@ -99,7 +99,9 @@ class RGBStackingEnv(gym.Env):
     initial state, in order) and
     ``released`` (with ``stacked``: the hand starts open over the last stack's top object,
     the fingers beside its top or just above, where a program call that switched on success
-    leaves it).
+    leaves it) or ``start_state`` (a physics state, ``observation["physics"]`` of an episode
+    reset with the same seed, object set and condition: the episode continues from exactly
+    there, e.g. where a student's program call handed over).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -176,13 +178,17 @@ class RGBStackingEnv(gym.Env):
         if released and not stacks:
             raise ValueError("reset option released puts the hand on the last stacked "
                              "object: give stacked too")
+        start_state = options.pop("start_state", None)
+        if start_state is not None and (stacks or released):
+            raise ValueError("reset option start_state is a whole physics state: give it "
+                             "without stacked or released")
         if "task" in options:
             task = parse_task(options.pop("task"))
             self._check_task_objects(task, self._scene_props(task))
             self.task = task
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; use task, object_set, "
-                             "condition, stacked, released")
+                             "condition, stacked, released, start_state")
         scene = self._ensure_scene(self._layout(self.np_random))
         recolored = self.task.distractors if self.config.condition == "recolor" else ()
         sample_initial_state(scene, self.np_random, hand_high=float(WORKSPACE_HIGH[2]),
@@ -192,6 +198,8 @@ class RGBStackingEnv(gym.Env):
             build_stack(scene, stack.top, stack.bottom, self.config.settle_time)
         if released:
             release_above(scene, stacks[-1].top, self.np_random, self.config.settle_time)
+        if start_state is not None:
+            scene.set_state(start_state)
         self._steps = 0
         self._held = 0
         self._rest_height = self._task_rest_height()

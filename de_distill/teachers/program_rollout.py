@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from de_distill.dispatcher.programs import Program, ProgramCursor
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.task import StackTask, is_stacked
@@ -32,6 +34,18 @@ class CallTrace:
 
 
 @dataclass(frozen=True)
+class Handover:
+    """The physics some steps into a call after the first, every earlier stack standing."""
+
+    call: int
+    """Index of the active call (from 0)."""
+    steps_in: int
+    """Steps the call had run (0: the switch itself)."""
+    physics: np.ndarray
+    """The physics state at that step (a ``start_state`` reset option)."""
+
+
+@dataclass(frozen=True)
 class ProgramResult:
     success: bool
     """All goal stacks hold at the end."""
@@ -40,6 +54,8 @@ class ProgramResult:
     steps: int
     failure: str = ""
     """``call K: KIND`` (K from 1, KIND one of :data:`FAILURE_KINDS`) for a failed episode."""
+    handovers: tuple[Handover, ...] = ()
+    """The states ``run_program(record=...)`` asked for."""
 
 
 def classify_failure(traces: list[CallTrace], standing: tuple[bool, ...],
@@ -87,10 +103,14 @@ def goal_held(env: RGBStackingEnv, program: Program, *,
 
 
 def run_program(env: RGBStackingEnv, policy: Teacher, program: Program, *, seed: int,
-                switch: str = "success", time_limit: int = 300) -> ProgramResult:
+                switch: str = "success", time_limit: int = 300,
+                record: tuple[int, ...] = ()) -> ProgramResult:
     """Run ``program`` with ``policy`` as its executor; the episode lasts all calls' limits.
 
     ``env`` must not end episodes on success and must allow ``time_limit`` steps per call.
+    ``record``: steps into every call after the first at which to keep the physics state
+    (:class:`Handover`), where every earlier call's stack still stands: the starts a teacher
+    can continue the program from.
     """
     budget = time_limit * len(program.calls)
     if env.config.terminate_on_success or env.config.max_steps < budget:
@@ -102,8 +122,12 @@ def run_program(env: RGBStackingEnv, policy: Teacher, program: Program, *, seed:
     policy.reset(first)
     succeeded = [False] * len(program.calls)
     traces = [CallTrace(goal_held(env, program, ignore_robot=True))]
+    handovers: list[Handover] = []
     steps = 0
     for steps in range(1, budget + 1):
+        if (cursor.index and cursor.steps_in_call in record
+                and all(goal_held(env, program, ignore_robot=True)[:cursor.index])):
+            handovers.append(Handover(cursor.index, cursor.steps_in_call, env.scene.get_state()))
         obs, _, _, _, info = env.step(act_checked(policy, obs, steps - 1))
         task, trace = env.task, traces[cursor.index]
         trace.grasped |= env.scene.grasped_object() == task.top
@@ -118,4 +142,4 @@ def run_program(env: RGBStackingEnv, policy: Teacher, program: Program, *, seed:
             policy.reset(task)
     held = goal_held(env, program)
     failure = classify_failure(traces, goal_held(env, program, ignore_robot=True), held)
-    return ProgramResult(all(held), tuple(succeeded), steps, failure)
+    return ProgramResult(all(held), tuple(succeeded), steps, failure, tuple(handovers))

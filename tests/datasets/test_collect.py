@@ -17,6 +17,7 @@ from de_distill.datasets.features import ACTION, PHYSICS, camera_key
 from de_distill.datasets.recording import is_dataset, read_metadata
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.sim.starts import EpisodeStart, save_starts
 from de_distill.sim.task import is_stacked
 from de_distill.teachers import expert_action
 
@@ -181,3 +182,35 @@ def test_bad_switch_points_fail_in_one_line(tmp_path, capsys):
         main(["collect", "--stacked", "red-on-red", "--out", str(out)])
     assert exc.value.code == 2 and "cannot stack red on itself" in capsys.readouterr().err
     assert not out.exists()
+
+
+def _released_start(keep: tuple[str, ...]) -> EpisodeStart:
+    env = RGBStackingEnv(render_images=False)
+    env.reset(seed=3, options={"stacked": ["red-on-blue"], "released": True})
+    return EpisodeStart(3, "cubes", "green-on-red", keep, env.scene.get_state())
+
+
+def test_episodes_continue_from_recorded_starts(tmp_path, capsys):
+    """--starts: each attempt begins at its recorded state, with its seed and task; with
+    --successful-only it counts only if the start's earlier stacks still stand at the end."""
+    start = _released_start(("red-on-blue",))
+    starts = save_starts(tmp_path / "starts.npz", [start], "none")
+    out = tmp_path / "continued"
+    assert main(["collect", "--starts", str(starts), "--episodes", "1", "--images",
+                 "--out", str(out)]) == 0
+    meta = read_metadata(out)
+    assert meta["starts"] == str(starts) and meta["episodes"][0]["seed"] == 3
+    first = _load(out)[0]
+    assert first["task"] == "stack green on red"
+    np.testing.assert_allclose(first[PHYSICS].numpy(), start.physics)
+    # blue-on-green never stands here (blue is under red): no attempt can count
+    toppled = save_starts(tmp_path / "toppled.npz", [_released_start(("blue-on-green",))], "none")
+    assert main(["collect", "--starts", str(toppled), "--episodes", "1", "--successful-only",
+                 "--images", "--out", str(tmp_path / "none")]) == 1
+    assert "only 0 of 1 episodes from the 1 starts" in capsys.readouterr().err
+    assert main(["collect", "--starts", str(starts), "--stacked", "red-on-blue",
+                 "--out", str(tmp_path / "both")]) == 2
+    assert "without --stacked" in capsys.readouterr().err
+    assert main(["collect", "--starts", str(tmp_path / "starts.npz.missing"),
+                 "--out", str(tmp_path / "missing")]) == 2
+    assert "is not a starts file" in capsys.readouterr().err

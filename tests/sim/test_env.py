@@ -314,6 +314,32 @@ def test_stacks_built_into_the_initial_state():
         env.reset(seed=4, options={"stacked": [("magenta", "red")]})
 
 
+def test_start_state_continues_an_episode_from_a_recorded_state():
+    """``start_state``: the episode begins exactly where a recorded one was, and runs on from
+    there as the recorded one did (to within the solver's warm start: contacts are chaotic)."""
+    env = RGBStackingEnv(object_set="set2", render_images=False)
+    env.reset(seed=7)
+    actions = np.random.default_rng(0).uniform(-1, 1, (40, 5))
+    for action in actions[:20]:
+        env.step(action)
+    state = env.scene.get_state()
+    for action in actions[20:]:
+        env.step(action)
+    later = env.scene.get_state()
+    again = RGBStackingEnv(object_set="set2", render_images=False)
+    obs, info = again.reset(seed=7, options={"task": "green-on-red", "start_state": state})
+    np.testing.assert_array_equal(obs["physics"], state)
+    assert info["task"] == "stack green on red" and info["step"] == 0
+    for action in actions[20:]:
+        again.step(action)
+    nq = env.scene.model.nq
+    np.testing.assert_allclose(again.scene.get_state()[:nq], later[:nq], atol=2e-3)
+    with pytest.raises(ValueError, match="start_state .* without stacked"):
+        again.reset(seed=7, options={"start_state": state, "stacked": ["red-on-blue"]})
+    with pytest.raises(ValueError, match="physics state has shape"):
+        again.reset(seed=7, options={"start_state": state[:-1]})
+
+
 def test_released_start_puts_the_open_hand_where_a_successful_call_leaves_it():
     """``released``: where a call switched on success leaves the hand - open, over the object
     it stacked last, closing across its faces, the fingers beside its top or just above it,

@@ -3,6 +3,7 @@ import pytest
 
 from de_distill.dispatcher.programs import make_program
 from de_distill.sim import EnvConfig, RGBStackingEnv, StackTask
+from de_distill.sim.task import is_stacked
 from de_distill.teachers import Teacher, make_teacher
 from de_distill.teachers.program_rollout import CallTrace, classify_failure, run_program
 from tests.sim.helpers import park_hand, place
@@ -135,3 +136,21 @@ def test_program_env_requirements_and_missing_objects():
         env.set_task("stack magenta on red")
     with pytest.raises(ValueError, match="not in this scene"):
         env.reset(seed=0, options={"task": "magenta-on-red"})
+
+
+def test_handovers_are_recorded_only_while_earlier_stacks_stand():
+    """``record``: the physics at the asked steps into each later call, a state the
+    environment continues from, kept only while every earlier stack stands."""
+    env = _program_env("none")
+    program = make_program("triple-stack", ("red", "blue", "green"))
+    teleporter = _Teleporter()
+    teleporter.bind(env)
+    result = run_program(env, teleporter, program, seed=0, record=(0, 5, 50))
+    assert [(h.call, h.steps_in) for h in result.handovers] == [(1, 0), (1, 5)]  # ends at 20
+    again = _program_env("none")
+    again.reset(seed=0, options={"start_state": result.handovers[1].physics})
+    assert is_stacked(again.scene, StackTask("red", "blue"), ignore_robot=True)
+    assert is_stacked(again.scene, StackTask("green", "red"), ignore_robot=True)
+    knocker = _Knocker()
+    knocker.bind(env)
+    assert run_program(env, knocker, program, seed=0, record=(5, 10)).handovers == ()
