@@ -5,7 +5,7 @@
 # the demo student's weights. Every stage is skipped once finished, so a re-run resumes.
 #
 #   bash docs/program_rounds.sh [WORKDIR]      # from the repository root; WORKDIR: runs/programs
-#   python bench/programs.py --policy checkpoint:WORKDIR/student_r4/last --episodes 50
+#   python bench/programs.py --policy checkpoint:WORKDIR/student_r5/last --episodes 50
 set -euo pipefail
 ROOT=$(pwd)
 DD=$ROOT/.venv/bin/de-distill
@@ -52,4 +52,17 @@ col one_b_eps --teacher scripted --task red-on-blue --condition four-objects --s
 for d in rel_a rel_b one_a one_b; do ren ${d}_eps ${d}_views; done
 mrg views_D4 --drop observation.physics views_C rel_a_views rel_b_views one_a_views one_b_views
 bc student_r4 --dataset views_D4 --init-from student_sx2/last --steps 1500
-stage "done: $WORK/student_r4/last"
+
+stage "round 5: the expert finishes programs from the round-4 student's own handovers"
+MIX=cubes,set1,cubes,set2,cubes,set3,cubes,set4,cubes,set5
+ho() { [ -e "$1" ] || $DD handovers --policy checkpoint:student_r4/last --sets $MIX --at 0,15,30 --out "$@"; }
+ho ho_triple.npz --program triple-stack --episodes 100 --seed 200000
+ho ho_towers.npz --program two-towers --episodes 60 --seed 210000
+for n in triple towers; do  # keep 80% of the starts: the expert finishes ~90% of them
+  k=$(( $("$ROOT/.venv/bin/python" -c "import numpy; print(len(numpy.load('ho_$n.npz')['seed']))") * 8 / 10 ))
+  col ${n}_eps --teacher scripted --starts ho_$n.npz --episodes $k
+  ren ${n}_eps ${n}_views
+done
+mrg views_E5 --drop observation.physics views_D4 triple_views towers_views
+bc student_r5 --dataset views_E5 --init-from student_r4/last --steps 1500
+stage "done: $WORK/student_r5/last"
