@@ -5,7 +5,7 @@
 # the demo student's weights. Every stage is skipped once finished, so a re-run resumes.
 #
 #   bash docs/program_rounds.sh [WORKDIR]      # from the repository root; WORKDIR: runs/programs
-#   python bench/programs.py --policy checkpoint:WORKDIR/student_r5/last --episodes 50
+#   python bench/programs.py --policy checkpoint:WORKDIR/student_r5b/last --episodes 50
 set -euo pipefail
 ROOT=$(pwd)
 DD=$ROOT/.venv/bin/de-distill
@@ -65,4 +65,7 @@ for n in triple towers; do  # keep 80% of the starts: the expert finishes ~90% o
 done
 mrg views_E5 --drop observation.physics views_D4 triple_views towers_views
 bc student_r5 --dataset views_E5 --init-from student_r4/last --steps 1500
-stage "done: $WORK/student_r5/last"
+stage "round 5b: weighted toward what follows a switch (handovers and released starts)"
+mrg views_H5 --drop observation.physics triple_views towers_views rel_a_views rel_b_views one_a_views
+bc student_r5b --dataset views_H5 --init-from student_r5/last --steps 1500
+stage "done: $WORK/student_r5b/last"
