@@ -61,7 +61,10 @@ def _render(args: argparse.Namespace) -> str:
 def _train(args: argparse.Namespace) -> str:
     from de_distill.distill.bc import TrainConfig, train
 
-    run = train(_config(TrainConfig, args))
+    first, *more = args.dataset
+    run = train(_config(TrainConfig, args, dataset=str(first),
+                        more_datasets=tuple(map(str, more)),
+                        dataset_weights=tuple(args.dataset_weights)))
     return f"run: {run} (best policy in {run / 'best'})"
 
 

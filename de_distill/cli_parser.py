@@ -116,6 +116,16 @@ def _any_task(value: str) -> str:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _positive_float(value: str) -> float:
+    try:
+        number = float(value)
+    except ValueError:
+        number = float("nan")
+    if not 0 < number < float("inf"):  # also refuses nan and a word
+        raise argparse.ArgumentTypeError(f"{value!r} is not a positive number")
+    return number
+
+
 def _positive(value: str) -> int:
     try:
         n = int(value)
@@ -342,7 +352,12 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("--videos", action="store_true", help="store cameras as video")
 
     tr = add_command("train", help="behaviour-clone a student on a LeRobot dataset")
-    tr.add_argument("--dataset", type=Path, required=True, help="training dataset directory")
+    tr.add_argument("--dataset", type=Path, nargs="+", required=True,
+                    help="training dataset directory; several train as their merge would "
+                         "(the same views), without writing it")
+    tr.add_argument("--dataset-weights", type=_positive_float, nargs="+", default=(),
+                    help="each --dataset's share of every batch, in order (default: each "
+                         "frame equally likely)")
     tr.add_argument("--arch", choices=ARCHITECTURE_NAMES, default="executor",
                     help="D/E executor on dispatcher views, or monolithic on RGB")
     tr.add_argument("--out", type=Path, required=True, help="run directory")

@@ -50,6 +50,8 @@ NOT_TEACHER = st.one_of(WORDS.filter(lambda v: v not in ("scripted", "pretrained
                         st.just("plugin:nope:make"), st.just("checkpoint:/nonexistent"),
                         st.just("lerobot:/nonexistent"))
 
+NOT_POSITIVE_FLOAT = st.one_of(NOT_FLOAT, st.floats(max_value=0).map(str), st.just("nan"),
+                               st.just("inf"))
 NOT_CHECKPOINT = st.one_of(WORDS.filter(lambda v: v != "pretrained"), st.just("/nonexistent"))
 
 
@@ -89,6 +91,7 @@ FLAGS = [
     ("train", "--eval-episodes", NOT_POSITIVE), ("train", "--eval-sets", NOT_SETS),
     ("train", "--dagger-rounds", NOT_INT), ("train", "--dagger-steps", NOT_POSITIVE),
     ("train", "--seed", NOT_INT), ("train", "--init-from", NOT_CHECKPOINT),
+    ("train", "--dataset-weights", NOT_POSITIVE_FLOAT),
     ("finetune", "--pairs", NOT_PAIRS), ("finetune", "--sets", NOT_SETS),
     ("finetune", "--steps", NOT_POSITIVE), ("finetune", "--num-envs", NOT_POSITIVE),
     ("finetune", "--bc-coef", NOT_FLOAT), ("finetune", "--bc-grip-weight", NOT_FLOAT),

@@ -20,9 +20,6 @@ import torch
 from accelerate import Accelerator
 from tqdm import tqdm
 
-from de_distill.datasets.features import camera_key
-from de_distill.datasets.reading import open_dataset
-from de_distill.datasets.recording import read_metadata
 from de_distill.datasets.staging import write_npz
 from de_distill.distill import ARCHITECTURES
 from de_distill.distill.batches import frame_batch
@@ -35,10 +32,9 @@ from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 from de_distill.distill.precision import autocast_bf16
-from de_distill.distill.views_settings import views_settings
+from de_distill.distill.training_data import BatchSampler, open_training_data
 from de_distill.locking import writes_output
 from de_distill.resume import report_run_complete
-from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.seeds import dagger_seed
 from de_distill.sim.tasks import parse_task
@@ -52,6 +48,12 @@ class TrainConfig:
     """LeRobot dataset directory (rendered views for ``executor``, RGB for ``monolithic``)."""
     out: str
     """Run directory: ``best/``, ``last/``, ``tb/``, ``train_config.json``."""
+    more_datasets: tuple[str, ...] = ()
+    """Further datasets trained on with ``dataset`` as their merge would be (the same views,
+    state and action; ``dataset``'s task and teacher stand for all), without writing it."""
+    dataset_weights: tuple[float, ...] = ()
+    """Each dataset's share of every batch, ``dataset`` first (normalised; empty: each frame
+    equally likely, as in the merge); not with DAgger, whose frames would have no share."""
     arch: str = "executor"
     """``executor`` (dispatcher views) or ``monolithic`` (raw RGB)."""
     steps: int = 3000
@@ -151,28 +153,31 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     run = Path(cfg.out)
     if (run / "last").exists() and not cfg.resume:
         raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
-    dataset = open_dataset(cfg.dataset)
-    meta = read_metadata(Path(cfg.dataset))
-    settings = views_settings(cfg.dataset, cfg.arch, f"--arch {cfg.arch}")
+    if cfg.dataset_weights and cfg.dagger_rounds:
+        raise ValueError("--dataset-weights with --dagger-rounds: DAgger's frames would have "
+                         "no share of the batches; drop one of them")
+    data = open_training_data([cfg.dataset, *cfg.more_datasets], cfg.arch)
+    sampler = BatchSampler([int(ds.meta.total_frames) for ds in data.datasets],
+                           cfg.dataset_weights)
+    settings = dict(data.settings)
     if cfg.backend:
         settings["backend"] = cfg.backend
-    source = meta.get("source") or meta
     task = parse_task(settings["trained_task"])
     if cfg.dagger_stacked:  # one reset checks the stacks against the task and the scene
         RGBStackingEnv(render_images=False).reset(seed=0, options={
             "task": task, "stacked": list(cfg.dagger_stacked)})
-    sets = cfg.eval_sets or tuple(source.get("sets", ("cubes",)))
+    sets = cfg.eval_sets or data.sets
     config_cls, policy_cls = ARCHITECTURES[cfg.arch]
-    cameras = tuple(c for c in CAMERA_NAMES if camera_key(c) in dataset.meta.features)
-    size = int(dataset.meta.features[camera_key(cameras[0])]["shape"][0])
-    policy_cfg = config_cls(cameras=cameras, image_size=size, channels=tuple(cfg.channels),
+    cameras = data.cameras
+    policy_cfg = config_cls(cameras=cameras, image_size=data.image_size,
+                            channels=tuple(cfg.channels),
                             optimizer_lr=cfg.lr, train_shift=cfg.shift, **settings)
     torch.manual_seed(cfg.seed)
     if cfg.init_from:
         policy = _initial_policy(PRETRAINED_DIR if cfg.init_from == "pretrained"
                                  else Path(cfg.init_from), policy_cfg)
     else:
-        policy = policy_cls(policy_cfg, dataset_stats=dataset.meta.stats)
+        policy = policy_cls(policy_cfg, dataset_stats=data.stats)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total_steps = cfg.steps + cfg.dagger_rounds * cfg.dagger_steps
 
@@ -202,8 +207,9 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         run.mkdir(parents=True, exist_ok=True)
         (run / "train_config.json").write_text(json.dumps(
             asdict(cfg) | {"bf16_autocast": bf16}, indent=1))
-    cache = FrameCache.build(dataset, cameras, cfg.cache, run / "frame_cache" / f"rank{rank}",
-                             progress=progress and is_main)
+    cache = FrameCache.build_many(data.datasets, cameras, cfg.cache,
+                                  run / "frame_cache" / f"rank{rank}",
+                                  progress=progress and is_main)
     tb = SummaryWriter(run / "tb") if is_main else None
     gen = torch.Generator().manual_seed(cfg.seed + step + 7919 * rank)
     policy.seed_augmentation(cfg.seed + step + 7919 * rank + 1)
@@ -248,7 +254,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         if step >= cfg.steps + dagger_done * cfg.dagger_steps and dagger_done < cfg.dagger_rounds:
             policy.eval()
             images, state, action, student_success = dagger_round(
-                policy, source.get("teacher", "scripted"), tuple(source.get("sets", sets)), task,
+                policy, data.source.get("teacher", "scripted"), data.sets, task,
                 cfg.dagger_episodes, dagger_seed(dagger_done, rank, accelerator.num_processes),
                 stacked=cfg.dagger_stacked)
             cache.add(images, state, action)
@@ -260,7 +266,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                 tb.add_scalar("dagger/frames", len(cache), step)
             dagger_done += 1
             policy.train()
-        idx = torch.randint(0, len(cache), (cfg.batch_size,), generator=gen)
+        idx = sampler(len(cache), cfg.batch_size, gen)
         batch = {k: v.to(accelerator.device) for k, v in frame_batch(cache, idx, cameras).items()}
         # autocast here, not Accelerator(mixed_precision=...): Accelerate's state is
         # process-wide and refuses a second run in the same process with another precision

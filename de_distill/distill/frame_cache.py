@@ -112,8 +112,7 @@ class FrameCache:
         """Decode every frame of ``dataset`` once; ``kind`` is memory, disk or auto, and a
         disk cache lives in ``directory`` (reused when it holds this dataset's frames)."""
         features = dataset.meta.features
-        h, w, _ = features[camera_key(cameras[0])]["shape"]
-        frame_shape = (len(cameras), 3, int(h), int(w))
+        frame_shape = _frame_shape(dataset, cameras)
         frames = int(dataset.meta.total_frames)
         kind = choose_cache(kind, frames * int(np.prod(frame_shape)))
         dims = {STATE: features[STATE]["shape"][0], ACTION: features[ACTION]["shape"][0]}
@@ -147,6 +146,28 @@ class FrameCache:
             columns[name] = torch.from_numpy(flat[name].read(np.arange(frames)))
             flat[name].close()
         return cls(flat["images"], columns[STATE], columns[ACTION], directory)
+
+    @classmethod
+    def build_many(cls, datasets: list, cameras: tuple[str, ...], kind: str = "memory",
+                   directory: Path | None = None, progress: bool = False) -> FrameCache:
+        """``build`` for several datasets, their frames one after another in one cache (as
+        their merge would hold them); ``auto`` chooses for all of them together, and a disk
+        cache keeps each dataset's files in a folder of its own within ``directory``."""
+        if len(datasets) == 1:
+            return cls.build(datasets[0], cameras, kind, directory, progress)
+        frame_bytes = sum(int(ds.meta.total_frames) * int(np.prod(_frame_shape(ds, cameras)))
+                          for ds in datasets)
+        kind = choose_cache(kind, frame_bytes)
+        if kind == "disk" and directory is None:
+            raise ValueError("a disk frame cache needs a directory")
+        parts = [cls.build(ds, cameras, kind, directory / f"dataset{k}" if directory else None,
+                           progress) for k, ds in enumerate(datasets)]
+        joined = cls(parts[0].segments[0], torch.cat([p.state for p in parts]),
+                     torch.cat([p.action for p in parts]),
+                     directory if kind == "disk" else None)
+        joined.segments = [p.segments[0] for p in parts]
+        joined.offsets = [0, *np.cumsum([len(p) for p in parts]).tolist()]
+        return joined
 
     @property
     def kind(self) -> str:
@@ -194,6 +215,12 @@ class FrameCache:
         self.close()
         if self.directory is not None:
             shutil.rmtree(self.directory)
+
+
+def _frame_shape(dataset, cameras: tuple[str, ...]) -> tuple[int, ...]:
+    """One cached frame's shape: (cams, 3, H, W)."""
+    h, w, _ = dataset.meta.features[camera_key(cameras[0])]["shape"]
+    return len(cameras), 3, int(h), int(w)
 
 
 def _episodes(dataset, cameras: tuple[str, ...], first: int, kind: str, progress: bool):

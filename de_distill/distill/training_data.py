@@ -1,0 +1,107 @@
+"""The datasets one behaviour-cloning run learns from, and how each batch draws on them.
+
+Several datasets train as their merge would (``de-distill merge``), without writing the
+merged copy: they must hold the same views (cameras, image size, representation, backend,
+edge method) and the same state and action; the first one's task and teacher stand for all,
+their object sets are joined, and the state's normalisation is LeRobot's aggregate of theirs.
+Batches draw uniformly over every frame (as from the merge), or each dataset gets a given
+share of each batch whatever its size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from de_distill.datasets.features import ACTION, STATE, camera_key
+from de_distill.datasets.reading import open_dataset
+from de_distill.datasets.recording import read_metadata
+from de_distill.distill.views_settings import views_settings
+from de_distill.sim.arena import CAMERA_NAMES
+
+
+@dataclass
+class TrainingData:
+    """Opened training datasets and what the student takes from them."""
+
+    roots: list[Path]
+    """The dataset directories, in order."""
+    datasets: list
+    """Their ``LeRobotDataset``s."""
+    cameras: tuple[str, ...]
+    """Cameras the student sees."""
+    image_size: int
+    """Side of the square views, pixels."""
+    settings: dict
+    """``ExecutorConfig`` fields set by the data (``views_settings`` of the first)."""
+    source: dict
+    """The first dataset's recording metadata (its teacher, for DAgger)."""
+    sets: tuple[str, ...]
+    """Object sets the datasets cover, first seen first."""
+    stats: dict
+    """Normalisation statistics of the state over every dataset."""
+
+
+def _views(root: Path, dataset) -> tuple:
+    """What a student trained on ``dataset`` sees and outputs, as a comparable tuple."""
+    features = dataset.meta.features
+    cameras = tuple(c for c in CAMERA_NAMES if camera_key(c) in features)
+    shapes = tuple((key, tuple(features[key]["shape"]))
+                   for key in (*map(camera_key, cameras), STATE, ACTION) if key in features)
+    return cameras, shapes
+
+
+def open_training_data(roots: list[str | Path], arch: str) -> TrainingData:
+    """Open ``roots`` for a student of ``arch``; refuses in one line datasets a single
+    student cannot train on together."""
+    from lerobot.datasets import aggregate_stats
+
+    roots = [Path(r) for r in roots]
+    datasets = [open_dataset(r) for r in roots]
+    settings = [views_settings(r, arch, f"--arch {arch}") for r in roots]
+    views = [_views(r, ds) for r, ds in zip(roots, datasets, strict=True)]
+    for root, got, view in zip(roots[1:], settings[1:], views[1:], strict=True):
+        for key in sorted(set(got) - {"trained_task"}):
+            if got[key] != settings[0][key]:
+                raise ValueError(f"cannot train on {roots[0]} and {root} together: their "
+                                 f"{key}s differ ({settings[0][key]!r}, {got[key]!r}); render "
+                                 "them alike first")
+        if view != views[0]:
+            raise ValueError(f"cannot train on {roots[0]} and {root} together: their cameras, "
+                             f"state or action differ ({views[0]} and {view})")
+    sources = [read_metadata(r).get("source") or read_metadata(r) for r in roots]
+    sets = tuple(dict.fromkeys(s for src in sources for s in src.get("sets", ("cubes",))))
+    stats = [{STATE: ds.meta.stats[STATE]} for ds in datasets]
+    stats = stats[0] if len(stats) == 1 else aggregate_stats(stats)
+    cameras = views[0][0]
+    size = int(datasets[0].meta.features[camera_key(cameras[0])]["shape"][0])
+    return TrainingData(roots, datasets, cameras, size, settings[0], sources[0], sets, stats)
+
+
+class BatchSampler:
+    """Frame indices of each training batch from a frame cache whose first frames are the
+    datasets' (``lengths`` of them, in order): uniform over every frame the cache holds, or,
+    given ``weights``, each dataset drawn with probability in proportion to its weight and a
+    frame uniformly within it."""
+
+    def __init__(self, lengths: list[int], weights: tuple[float, ...] = ()) -> None:
+        if weights and len(weights) != len(lengths):
+            raise ValueError(f"--dataset-weights gives {len(weights)} weights for "
+                             f"{len(lengths)} datasets; give one per --dataset")
+        if any(not 0 < w < float("inf") for w in weights):  # also refuses nan
+            raise ValueError(f"--dataset-weights {' '.join(map(str, weights))}: every weight "
+                             "must be positive (leave a dataset out instead of weighing it 0)")
+        self.lengths = torch.tensor(lengths)
+        self.starts = torch.cumsum(self.lengths, 0) - self.lengths
+        self.weights = torch.tensor(weights, dtype=torch.float64) if weights else None
+
+    def __call__(self, frames: int, batch_size: int, generator: torch.Generator) -> torch.Tensor:
+        """``batch_size`` indices among the cache's ``frames``."""
+        if self.weights is None:
+            return torch.randint(0, frames, (batch_size,), generator=generator)
+        which = torch.multinomial(self.weights, batch_size, replacement=True,
+                                  generator=generator)
+        within = torch.rand(batch_size, generator=generator, dtype=torch.float64)
+        return self.starts[which] + (within * self.lengths[which]).long()

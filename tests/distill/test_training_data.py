@@ -1,0 +1,115 @@
+import json
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from de_distill.cli import main
+from de_distill.datasets.features import METADATA_FILE, STATE
+from de_distill.datasets.reading import open_dataset
+from de_distill.distill.bc import TrainConfig, train
+from de_distill.distill.frame_cache import FrameCache
+from de_distill.distill.policy_teacher import load_policy
+from de_distill.distill.training_data import BatchSampler, open_training_data
+
+
+@pytest.fixture(scope="module")
+def halves(views, tmp_path_factory):
+    """``views`` cut in two datasets: its first two episodes, and its last."""
+    from lerobot.datasets.dataset_tools import delete_episodes
+
+    root = tmp_path_factory.mktemp("halves")
+    parts = []
+    for name, dropped in (("first", [2]), ("last", [0, 1])):
+        delete_episodes(open_dataset(views), dropped, output_dir=root / name,
+                        repo_id=f"local/{name}")
+        shutil.copy(views / METADATA_FILE, root / name / METADATA_FILE)
+        parts.append(root / name)
+    return parts
+
+
+@pytest.mark.parametrize("kind", ["memory", "disk"])
+def test_several_datasets_cache_the_frames_of_their_merge(views, halves, tmp_path, kind):
+    data = open_training_data(halves, "executor")
+    whole = open_dataset(views)
+    one = FrameCache.build(whole, data.cameras)
+    both = FrameCache.build_many(data.datasets, data.cameras, kind, tmp_path / "cache")
+    assert both.kind == kind and len(both) == len(one) == whole.meta.total_frames
+    every = torch.arange(len(one))
+    assert torch.equal(both.images(every), one.images(every))
+    assert torch.equal(both.state, one.state) and torch.equal(both.action, one.action)
+    # the state's normalisation is that of the whole (LeRobot's aggregate, to rounding)
+    for stat in ("mean", "std"):
+        np.testing.assert_allclose(data.stats[STATE][stat], whole.meta.stats[STATE][stat],
+                                   rtol=1e-5, atol=1e-7)
+    both.remove()
+    assert not (tmp_path / "cache").exists()
+
+
+def test_training_on_several_datasets_is_training_on_their_merge(views, halves, tmp_path):
+    start = tmp_path / "start"  # normalisation from a checkpoint: the runs can agree bit for bit
+    common = dict(steps=6, batch_size=16, eval_every=0, final_eval=False, lr=3e-3, seed=3)
+    train(TrainConfig(dataset=str(views), out=str(start), **common), progress=False)
+    merged, split = tmp_path / "merged", tmp_path / "split"
+    train(TrainConfig(dataset=str(views), out=str(merged), init_from=str(start / "last"),
+                      **common), progress=False)
+    train(TrainConfig(dataset=str(halves[0]), more_datasets=(str(halves[1]),), out=str(split),
+                      init_from=str(start / "last"), **common), progress=False)
+    a, b = load_policy(merged / "last").state_dict(), load_policy(split / "last").state_dict()
+    for name, value in a.items():
+        assert torch.equal(b[name], value), name
+    moved = [name for name, value in load_policy(start / "last").state_dict().items()
+             if not torch.equal(a[name], value)]
+    assert moved  # both runs trained, and trained alike
+
+
+def test_weights_give_each_dataset_its_share_of_the_batches():
+    gen = torch.Generator().manual_seed(0)
+    lengths = [100, 900]
+    idx = BatchSampler(lengths, (3.0, 1.0))(1000, 40_000, gen)
+    assert idx.min() >= 0 and idx.max() < 1000
+    share = float((idx < 100).float().mean())
+    assert abs(share - 0.75) < 0.01  # 3 : 1, though the first holds a tenth of the frames
+    assert len(torch.unique(idx[idx < 100])) == 100  # every frame of the small one is drawn
+    assert len(torch.unique(idx[idx >= 100])) > 850
+    # no weights: uniform over the cache (DAgger's frames too), as torch.randint
+    uniform = BatchSampler(lengths)(1200, 64, torch.Generator().manual_seed(4))
+    assert torch.equal(uniform, torch.randint(0, 1200, (64,),
+                                              generator=torch.Generator().manual_seed(4)))
+
+
+def test_train_on_weighted_datasets_from_the_command_line(halves, tmp_path, capsys):
+    run = tmp_path / "run"
+    args = ["train", "--dataset", str(halves[0]), str(halves[1]), "--steps", "3",
+            "--batch-size", "8", "--eval-every", "0", "--no-final-eval", "--out", str(run)]
+    assert main([*args, "--dataset-weights", "1", "3"]) == 0
+    saved = json.loads((run / "train_config.json").read_text())
+    assert saved["dataset"] == str(halves[0]) and saved["more_datasets"] == [str(halves[1])]
+    assert saved["dataset_weights"] == [1.0, 3.0]
+    assert (run / "last").is_dir() and not (run / "frame_cache").exists()
+    capsys.readouterr()
+    bad = tmp_path / "bad"
+    for extra, message in (
+            (["--dataset-weights", "1"], "gives 1 weights for 2 datasets; give one per"),
+            (["--dataset-weights", "1", "0"], "'0' is not a positive number"),
+            (["--dataset-weights", "1", "2", "--dagger-rounds", "1"],
+             "--dataset-weights with --dagger-rounds")):
+        out = [str(bad) if a == str(run) else a for a in args]
+        try:
+            code = main([*out, *extra])
+        except SystemExit as exc:  # a malformed flag value: argparse's exit
+            code = exc.code
+        assert code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert message in err[-1], err
+        assert not bad.exists()
+
+
+def test_datasets_a_student_cannot_train_on_together_are_refused(source, halves, tmp_path,
+                                                                 capsys):
+    out = tmp_path / "mixed"
+    assert main(["train", "--dataset", str(halves[0]), str(source), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "needs dispatcher views" in err and str(source) in err
+    assert not out.exists()
