@@ -6,7 +6,7 @@
 # on their merge, bit for bit, without writing it). Every finished stage is skipped on a re-run.
 #
 #   bash docs/program_rounds.sh [WORKDIR]      # from the repository root; WORKDIR: runs/programs
-#   python bench/programs.py --policy checkpoint:WORKDIR/student_r5b/last --episodes 50
+#   python bench/programs.py --policy checkpoint:WORKDIR/student_r5c/last --episodes 50
 set -euo pipefail
 ROOT=$(pwd)
 DD=$ROOT/.venv/bin/de-distill
@@ -68,4 +68,8 @@ bc student_r5 --dataset "${E5[@]}" --init-from student_r4/last --steps 1500
 stage "round 5b: weighted toward what follows a switch (handovers and released starts)"
 H5=(triple_views towers_views rel_a_views rel_b_views one_a_views)
 bc student_r5b --dataset "${H5[@]}" --init-from student_r5/last --steps 1500
-stage "done: $WORK/student_r5b/last"
+stage "round 5c: every kind of episode, each a share of the batches (handovers 60%)"
+bc student_r5c --dataset triple_views towers_views rel_a_views rel_b_views one_a_views one_b_views \
+  "$DEMO/teacher_views" tower_views --dataset-weights 0.35 0.25 0.1 0.1 0.05 0.05 0.05 0.05 \
+  --init-from student_r5/last --steps 1500
+stage "done: $WORK/student_r5c/last"
