@@ -26,10 +26,8 @@ from de_distill.sim.arena import CAMERA_NAMES
 class TrainingData:
     """Opened training datasets and what the student takes from them."""
 
-    roots: list[Path]
-    """The dataset directories, in order."""
     datasets: list
-    """Their ``LeRobotDataset``s."""
+    """The ``LeRobotDataset``s, in order."""
     cameras: tuple[str, ...]
     """Cameras the student sees."""
     image_size: int
@@ -44,7 +42,7 @@ class TrainingData:
     """Normalisation statistics of the state over every dataset."""
 
 
-def _views(root: Path, dataset) -> tuple:
+def _views(dataset) -> tuple:
     """What a student trained on ``dataset`` sees and outputs, as a comparable tuple."""
     features = dataset.meta.features
     cameras = tuple(c for c in CAMERA_NAMES if camera_key(c) in features)
@@ -61,7 +59,7 @@ def open_training_data(roots: list[str | Path], arch: str) -> TrainingData:
     roots = [Path(r) for r in roots]
     datasets = [open_dataset(r) for r in roots]
     settings = [views_settings(r, arch, f"--arch {arch}") for r in roots]
-    views = [_views(r, ds) for r, ds in zip(roots, datasets, strict=True)]
+    views = [_views(ds) for ds in datasets]
     for root, got, view in zip(roots[1:], settings[1:], views[1:], strict=True):
         for key in sorted(set(got) - {"trained_task"}):
             if got[key] != settings[0][key]:
@@ -71,13 +69,13 @@ def open_training_data(roots: list[str | Path], arch: str) -> TrainingData:
         if view != views[0]:
             raise ValueError(f"cannot train on {roots[0]} and {root} together: their cameras, "
                              f"state or action differ ({views[0]} and {view})")
-    sources = [read_metadata(r).get("source") or read_metadata(r) for r in roots]
+    sources = [meta.get("source") or meta for meta in map(read_metadata, roots)]
     sets = tuple(dict.fromkeys(s for src in sources for s in src.get("sets", ("cubes",))))
     stats = [{STATE: ds.meta.stats[STATE]} for ds in datasets]
     stats = stats[0] if len(stats) == 1 else aggregate_stats(stats)
     cameras = views[0][0]
     size = int(datasets[0].meta.features[camera_key(cameras[0])]["shape"][0])
-    return TrainingData(roots, datasets, cameras, size, settings[0], sources[0], sets, stats)
+    return TrainingData(datasets, cameras, size, settings[0], sources[0], sets, stats)
 
 
 class BatchSampler:
