@@ -358,6 +358,11 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--dataset-weights", type=_positive_float, nargs="+", default=(),
                     help="each --dataset's share of every batch, in order (default: each "
                          "frame equally likely)")
+    tr.add_argument("--start-weight", type=_positive_float, default=1.0,
+                    help="draw each episode's first --start-frames frames this many times as "
+                         "often as its others (what follows a start or a switch point)")
+    tr.add_argument("--start-frames", type=_positive, default=20,
+                    help="how many first frames of each episode --start-weight weighs")
     tr.add_argument("--arch", choices=ARCHITECTURE_NAMES, default="executor",
                     help="D/E executor on dispatcher views, or monolithic on RGB")
     tr.add_argument("--out", type=Path, required=True, help="run directory")

@@ -92,6 +92,7 @@ FLAGS = [
     ("train", "--dagger-rounds", NOT_INT), ("train", "--dagger-steps", NOT_POSITIVE),
     ("train", "--seed", NOT_INT), ("train", "--init-from", NOT_CHECKPOINT),
     ("train", "--dataset-weights", NOT_POSITIVE_FLOAT),
+    ("train", "--start-weight", NOT_POSITIVE_FLOAT), ("train", "--start-frames", NOT_POSITIVE),
     ("finetune", "--pairs", NOT_PAIRS), ("finetune", "--sets", NOT_SETS),
     ("finetune", "--steps", NOT_POSITIVE), ("finetune", "--num-envs", NOT_POSITIVE),
     ("finetune", "--bc-coef", NOT_FLOAT), ("finetune", "--bc-grip-weight", NOT_FLOAT),

@@ -32,7 +32,11 @@ from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 from de_distill.distill.precision import autocast_bf16
-from de_distill.distill.training_data import BatchSampler, open_training_data
+from de_distill.distill.training_data import (
+    BatchSampler,
+    open_training_data,
+    start_frame_weights,
+)
 from de_distill.locking import writes_output
 from de_distill.resume import report_run_complete
 from de_distill.sim.env import RGBStackingEnv
@@ -54,6 +58,12 @@ class TrainConfig:
     dataset_weights: tuple[float, ...] = ()
     """Each dataset's share of every batch, ``dataset`` first (normalised; empty: each frame
     equally likely, as in the merge); not with DAgger, whose frames would have no share."""
+    start_frames: int = 20
+    """With ``start_weight``: how many of each episode's first steps count as its start."""
+    start_weight: float = 1.0
+    """Each episode's first ``start_frames`` frames are drawn this many times as often as its
+    others (1: every frame alike): what follows a start (a program's switch point, a handover)
+    is a small part of the frames and decides whether the tower stands; not with DAgger."""
     arch: str = "executor"
     """``executor`` (dispatcher views) or ``monolithic`` (raw RGB)."""
     steps: int = 3000
@@ -156,9 +166,15 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     if cfg.dataset_weights and cfg.dagger_rounds:
         raise ValueError("--dataset-weights with --dagger-rounds: DAgger's frames would have "
                          "no share of the batches; drop one of them")
+    if cfg.start_weight != 1 and cfg.dagger_rounds:
+        raise ValueError("--start-weight with --dagger-rounds: DAgger's frames would have no "
+                         "weight; drop one of them")
     data = open_training_data([cfg.dataset, *cfg.more_datasets], cfg.arch)
+    frame_weights = None if cfg.start_weight == 1 else [
+        start_frame_weights(list(ds.meta.episodes["length"]), cfg.start_frames, cfg.start_weight)
+        for ds in data.datasets]
     sampler = BatchSampler([int(ds.meta.total_frames) for ds in data.datasets],
-                           cfg.dataset_weights)
+                           cfg.dataset_weights, frame_weights)
     settings = dict(data.settings)
     if cfg.backend:
         settings["backend"] = cfg.backend

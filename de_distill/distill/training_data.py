@@ -5,7 +5,8 @@ merged copy: they must hold the same views (cameras, image size, representation,
 edge method) and the same state and action; the first one's task and teacher stand for all,
 their object sets are joined, and the state's normalisation is LeRobot's aggregate of theirs.
 Batches draw uniformly over every frame (as from the merge), or each dataset gets a given
-share of each batch whatever its size.
+share of each batch whatever its size; either way the first steps of every episode can be
+drawn more often than the rest.
 """
 
 from __future__ import annotations
@@ -78,13 +79,28 @@ def open_training_data(roots: list[str | Path], arch: str) -> TrainingData:
     return TrainingData(datasets, cameras, size, settings[0], sources[0], sets, stats)
 
 
+def start_frame_weights(episode_lengths: list[int], frames: int, weight: float) -> torch.Tensor:
+    """Each frame's relative weight in a dataset of episodes ``episode_lengths`` long (stored
+    one after another): ``weight`` for the first ``frames`` steps of every episode (right after
+    its start), 1 for the rest."""
+    if not 0 < weight < float("inf") or frames < 1:
+        raise ValueError(f"--start-weight {weight} --start-frames {frames}: the weight must be "
+                         "positive (1: no emphasis) and the frames at least 1")
+    step = torch.cat([torch.arange(n) for n in episode_lengths]) if episode_lengths else \
+        torch.zeros(0, dtype=torch.long)
+    return torch.where(step < frames, weight, 1.0).double()
+
+
 class BatchSampler:
     """Frame indices of each training batch from a frame cache whose first frames are the
     datasets' (``lengths`` of them, in order): uniform over every frame the cache holds, or,
     given ``weights``, each dataset drawn with probability in proportion to its weight and a
-    frame uniformly within it."""
+    frame uniformly within it. ``frame_weights`` (one tensor per dataset, see
+    :func:`start_frame_weights`) make some frames of a dataset likelier than others; without
+    ``weights`` a dataset's share is then its frames' total weight."""
 
-    def __init__(self, lengths: list[int], weights: tuple[float, ...] = ()) -> None:
+    def __init__(self, lengths: list[int], weights: tuple[float, ...] = (),
+                 frame_weights: list[torch.Tensor] | None = None) -> None:
         if weights and len(weights) != len(lengths):
             raise ValueError(f"--dataset-weights gives {len(weights)} weights for "
                              f"{len(lengths)} datasets; give one per --dataset")
@@ -94,9 +110,20 @@ class BatchSampler:
         self.lengths = torch.tensor(lengths)
         self.starts = torch.cumsum(self.lengths, 0) - self.lengths
         self.weights = torch.tensor(weights, dtype=torch.float64) if weights else None
+        self.frame_p = None
+        if frame_weights is not None:
+            if [len(w) for w in frame_weights] != list(lengths):
+                raise ValueError("frame_weights must give one weight per frame of each dataset")
+            shares = self.weights if self.weights is not None else \
+                torch.stack([w.sum() for w in frame_weights])
+            self.frame_p = torch.cat([share * w / w.sum()
+                                      for share, w in zip(shares, frame_weights, strict=True)])
 
     def __call__(self, frames: int, batch_size: int, generator: torch.Generator) -> torch.Tensor:
         """``batch_size`` indices among the cache's ``frames``."""
+        if self.frame_p is not None:
+            return torch.multinomial(self.frame_p, batch_size, replacement=True,
+                                     generator=generator)
         if self.weights is None:
             return torch.randint(0, frames, (batch_size,), generator=generator)
         which = torch.multinomial(self.weights, batch_size, replacement=True,

@@ -11,7 +11,11 @@ from de_distill.datasets.reading import open_dataset
 from de_distill.distill.bc import TrainConfig, train
 from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.policy_teacher import load_policy
-from de_distill.distill.training_data import BatchSampler, open_training_data
+from de_distill.distill.training_data import (
+    BatchSampler,
+    open_training_data,
+    start_frame_weights,
+)
 
 
 @pytest.fixture(scope="module")
@@ -79,6 +83,25 @@ def test_weights_give_each_dataset_its_share_of_the_batches():
                                               generator=torch.Generator().manual_seed(4)))
 
 
+def test_start_weight_draws_each_episodes_first_frames_more_often():
+    weights = start_frame_weights([10, 30], 5, 4.0)
+    assert weights.tolist() == [4.0] * 5 + [1.0] * 5 + [4.0] * 5 + [1.0] * 25
+    gen = torch.Generator().manual_seed(0)
+    # pooled (no dataset weights): each frame in proportion to its weight, 70 + 35 in all
+    idx = BatchSampler([40, 20], (), [weights, start_frame_weights([20], 5, 4.0)])(
+        60, 100_000, gen)
+    starts = torch.isin(idx, torch.tensor([*range(5), *range(10, 15), *range(40, 45)]))
+    assert abs(float(starts.float().mean()) - 60 / 105) < 0.01
+    assert abs(float((idx < 40).float().mean()) - 70 / 105) < 0.01
+    # with dataset weights the shares stay theirs and the emphasis acts within each
+    idx = BatchSampler([40, 20], (1.0, 3.0), [weights, torch.ones(20).double()])(
+        60, 100_000, gen)
+    assert abs(float((idx < 40).float().mean()) - 0.25) < 0.01
+    assert abs(float((idx < 5).float().mean()) - 0.25 * 20 / 70) < 0.01
+    with pytest.raises(ValueError, match="the weight must be positive"):
+        start_frame_weights([10], 5, 0.0)
+
+
 def test_train_on_weighted_datasets_from_the_command_line(halves, tmp_path, capsys):
     run = tmp_path / "run"
     args = ["train", "--dataset", str(halves[0]), str(halves[1]), "--steps", "3",
@@ -94,7 +117,10 @@ def test_train_on_weighted_datasets_from_the_command_line(halves, tmp_path, caps
             (["--dataset-weights", "1"], "gives 1 weights for 2 datasets; give one per"),
             (["--dataset-weights", "1", "0"], "'0' is not a positive number"),
             (["--dataset-weights", "1", "2", "--dagger-rounds", "1"],
-             "--dataset-weights with --dagger-rounds")):
+             "--dataset-weights with --dagger-rounds"),
+            (["--start-weight", "0"], "'0' is not a positive number"),
+            (["--start-weight", "2", "--dagger-rounds", "1"],
+             "--start-weight with --dagger-rounds")):
         out = [str(bad) if a == str(run) else a for a in args]
         try:
             code = main([*out, *extra])
@@ -113,3 +139,18 @@ def test_datasets_a_student_cannot_train_on_together_are_refused(source, halves,
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "needs dispatcher views" in err and str(source) in err
     assert not out.exists()
+
+
+def test_start_weight_reaches_the_batches(halves, tmp_path):
+    """The same run with its episodes' first frames weighted learns differently, and says so
+    in its train_config.json."""
+    runs = {}
+    for weight in (1.0, 8.0):
+        cfg = TrainConfig(dataset=str(halves[0]), more_datasets=(str(halves[1]),),
+                          out=str(tmp_path / f"w{weight}"), steps=3, batch_size=8,
+                          eval_every=0, final_eval=False, start_weight=weight, start_frames=3)
+        runs[weight] = train(cfg, progress=False)
+    saved = json.loads((runs[8.0] / "train_config.json").read_text())
+    assert saved["start_weight"] == 8.0 and saved["start_frames"] == 3
+    plain, weighted = (load_policy(runs[w] / "last").state_dict() for w in (1.0, 8.0))
+    assert any(not torch.equal(plain[k], weighted[k]) for k in plain)
