@@ -6,7 +6,7 @@
 # on their merge, bit for bit, without writing it). Every finished stage is skipped on a re-run.
 #
 #   bash docs/program_rounds.sh [WORKDIR]      # from the repository root; WORKDIR: runs/programs
-#   python bench/programs.py --policy checkpoint:WORKDIR/student_r5c/last --episodes 50
+#   python bench/programs.py --policy checkpoint:WORKDIR/student_r6/last --episodes 50
 set -euo pipefail
 ROOT=$(pwd)
 DD=$ROOT/.venv/bin/de-distill
@@ -55,14 +55,16 @@ bc student_r4 --dataset "${D4[@]}" --init-from student_sx2/last --steps 1500
 
 stage "round 5: the expert finishes programs from the round-4 student's own handovers"
 MIX=cubes,set1,cubes,set2,cubes,set3,cubes,set4,cubes,set5
-ho() { [ -e "$1" ] || $DD handovers --policy checkpoint:student_r4/last --sets $MIX --at 0,15,30 --out "$@"; }
-ho ho_triple.npz --program triple-stack --episodes 100 --seed 200000
-ho ho_towers.npz --program two-towers --episodes 60 --seed 210000
-for n in triple towers; do  # keep 80% of the starts: the expert finishes ~90% of them
-  k=$(( $("$ROOT/.venv/bin/python" -c "import numpy; print(len(numpy.load('ho_$n.npz')['seed']))") * 8 / 10 ))
-  col ${n}_eps --teacher scripted --starts ho_$n.npz --episodes $k
-  ren ${n}_eps ${n}_views
-done
+ho() { [ -e "$2" ] || $DD handovers --policy checkpoint:$1 --sets $MIX --out "${@:2}"; }
+finish() {  # the expert from every start of ho_$1.npz; keep 80%: it finishes ~90% of them
+  local k=$(( $("$ROOT/.venv/bin/python" -c "import numpy; print(len(numpy.load('ho_$1.npz')['seed']))") * 8 / 10 ))
+  col $1_eps --teacher scripted --starts ho_$1.npz --episodes $k
+  ren $1_eps $1_views
+}
+ho student_r4/last ho_triple.npz --at 0,15,30 --program triple-stack --episodes 100 --seed 200000
+ho student_r4/last ho_towers.npz --at 0,15,30 --program two-towers --episodes 60 --seed 210000
+finish triple
+finish towers
 E5=("${D4[@]}" triple_views towers_views)
 bc student_r5 --dataset "${E5[@]}" --init-from student_r4/last --steps 1500
 stage "round 5b: weighted toward what follows a switch (handovers and released starts)"
@@ -72,4 +74,13 @@ stage "round 5c: every kind of episode, each a share of the batches (handovers 6
 bc student_r5c --dataset triple_views towers_views rel_a_views rel_b_views one_a_views one_b_views \
   "$DEMO/teacher_views" tower_views --dataset-weights 0.35 0.25 0.1 0.1 0.05 0.05 0.05 0.05 \
   --init-from student_r5/last --steps 1500
-stage "done: $WORK/student_r5c/last"
+stage "round 6: the expert relabels round 5c's first steps after a switch; first 20 frames x10"
+ho student_r5c/last ho_triple6.npz --at 0,4,8,12,16,20 --program triple-stack --episodes 60 --seed 220000
+ho student_r5c/last ho_towers6.npz --at 0,4,8,12,16,20 --program two-towers --episodes 40 --seed 230000
+finish triple6
+finish towers6
+bc student_r6 --dataset triple6_views towers6_views triple_views towers_views rel_a_views \
+  rel_b_views one_a_views one_b_views "$DEMO/teacher_views" tower_views \
+  --dataset-weights 0.2 0.2 0.1 0.15 0.07 0.07 0.06 0.05 0.05 0.05 \
+  --start-weight 10 --start-frames 20 --init-from student_r5c/last --steps 3000
+stage "done: $WORK/student_r6/last"
