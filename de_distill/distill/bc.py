@@ -171,9 +171,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                          "weight; drop one of them")
     data = open_training_data([cfg.dataset, *cfg.more_datasets], cfg.arch)
     frame_weights = None if cfg.start_weight == 1 else [
-        start_frame_weights(list(zip(ds.meta.episodes["dataset_from_index"],
-                                     ds.meta.episodes["dataset_to_index"], strict=True)),
-                            cfg.start_frames, cfg.start_weight)
+        start_frame_weights(list(ds.meta.episodes["length"]), cfg.start_frames, cfg.start_weight)
         for ds in data.datasets]
     sampler = BatchSampler([int(ds.meta.total_frames) for ds in data.datasets],
                            cfg.dataset_weights, frame_weights)

@@ -79,17 +79,15 @@ def open_training_data(roots: list[str | Path], arch: str) -> TrainingData:
     return TrainingData(datasets, cameras, size, settings[0], sources[0], sets, stats)
 
 
-def start_frame_weights(episodes: list[tuple[int, int]], frames: int,
-                        weight: float) -> torch.Tensor:
-    """Each frame's relative weight in a dataset whose episodes span rows ``episodes`` (each
-    its first row and the row after its last): ``weight`` for the first ``frames`` steps of
-    every episode (right after its start), 1 for the rest."""
+def start_frame_weights(episode_lengths: list[int], frames: int, weight: float) -> torch.Tensor:
+    """Each frame's relative weight in a dataset cached episode after episode (as
+    ``FrameCache`` lays it out), episodes ``episode_lengths`` long: ``weight`` for the first
+    ``frames`` steps of every episode (right after its start), 1 for the rest."""
     if not 0 < weight < float("inf") or frames < 1:
         raise ValueError(f"--start-weight {weight} --start-frames {frames}: the weight must be "
                          "positive (1: no emphasis) and the frames at least 1")
-    step = torch.zeros(max((end for _, end in episodes), default=0), dtype=torch.long)
-    for first, end in episodes:
-        step[first:end] = torch.arange(end - first)
+    step = torch.cat([torch.arange(n) for n in episode_lengths]) if episode_lengths else \
+        torch.zeros(0, dtype=torch.long)
     return torch.where(step < frames, weight, 1.0).double()
 
 

@@ -84,11 +84,11 @@ def test_weights_give_each_dataset_its_share_of_the_batches():
 
 
 def test_start_weight_draws_each_episodes_first_frames_more_often():
-    weights = start_frame_weights([(10, 40), (0, 10)], 5, 4.0)  # rows, in any order
+    weights = start_frame_weights([10, 30], 5, 4.0)
     assert weights.tolist() == [4.0] * 5 + [1.0] * 5 + [4.0] * 5 + [1.0] * 25
     gen = torch.Generator().manual_seed(0)
     # pooled (no dataset weights): each frame in proportion to its weight, 70 + 35 in all
-    idx = BatchSampler([40, 20], (), [weights, start_frame_weights([(0, 20)], 5, 4.0)])(
+    idx = BatchSampler([40, 20], (), [weights, start_frame_weights([20], 5, 4.0)])(
         60, 100_000, gen)
     starts = torch.isin(idx, torch.tensor([*range(5), *range(10, 15), *range(40, 45)]))
     assert abs(float(starts.float().mean()) - 60 / 105) < 0.01
@@ -99,7 +99,7 @@ def test_start_weight_draws_each_episodes_first_frames_more_often():
     assert abs(float((idx < 40).float().mean()) - 0.25) < 0.01
     assert abs(float((idx < 5).float().mean()) - 0.25 * 20 / 70) < 0.01
     with pytest.raises(ValueError, match="the weight must be positive"):
-        start_frame_weights([(0, 10)], 5, 0.0)
+        start_frame_weights([10], 5, 0.0)
 
 
 def test_train_on_weighted_datasets_from_the_command_line(halves, tmp_path, capsys):
