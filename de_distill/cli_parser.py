@@ -303,7 +303,10 @@ def build_parser() -> argparse.ArgumentParser:
     ho.add_argument("--switch", choices=SWITCH_RULES, default="success",
                     help="when the program moves to its next call")
     ho.add_argument("--at", type=_steps, default=(0, 10, 20),
-                    help="steps into each later call at which to keep the state (0,10,20)")
+                    help="steps into each recorded call at which to keep the state (0,10,20)")
+    ho.add_argument("--calls", type=_steps, default=(),
+                    help="calls (from 1) whose states to keep, e.g. 1,2 (1: the policy's own "
+                         "approach to its first stack; default: every call after the first)")
     ho.add_argument("--workers", type=_positive, default=2, help="rollout processes")
     ho.add_argument("--out", type=Path, required=True, help="the starts file to write (.npz)")
 

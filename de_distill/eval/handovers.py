@@ -1,9 +1,9 @@
 """``de-distill handovers``: where an executor's program calls hand over to the next call.
 
 Runs a program with a policy (say, a student) and saves the physics some steps into every
-call after the first, while every earlier stack stands: starts from which a teacher can
-finish the program (``collect --starts``), so that the student learns the second call from
-the states its own first call leaves, not from idealised ones.
+call after the first (or into the calls asked for), while every earlier stack stands: starts
+from which a teacher can finish the program (``collect --starts``), so that the student learns
+each call from the states its own earlier steps leave, not from idealised ones.
 """
 
 from __future__ import annotations
@@ -42,7 +42,11 @@ class HandoverConfig:
     switch: str = "success"
     """The rule that moves the program to its next call."""
     at: tuple[int, ...] = (0, 10, 20)
-    """Steps into each later call at which to keep the state."""
+    """Steps into each recorded call at which to keep the state."""
+    calls: tuple[int, ...] = ()
+    """Calls (from 1) whose states to keep; empty: every call after the first. Call 1's states
+    are the policy's own approach to its first stack (a teacher finishing them is DAgger on
+    the first call)."""
     call_steps: int = 300
     """Time limit per call."""
     workers: int = 2
@@ -58,6 +62,10 @@ class HandoverConfig:
         if not self.at or min(self.at) < 0 or max(self.at) >= self.call_steps:
             raise ValueError(f"--at takes steps into a call from 0 to {self.call_steps - 1}, "
                              f"got {list(self.at)}")
+        count = len(make_program(self.program, PROGRAM_OBJECTS[self.program]).calls)
+        if self.calls and (min(self.calls) < 1 or max(self.calls) > count):
+            raise ValueError(f"--calls takes calls of {self.program} from 1 to {count}, "
+                             f"got {list(self.calls)}")
         make_teacher(self.policy)
 
 
@@ -73,7 +81,8 @@ def _run_episodes(cfg: HandoverConfig, object_set: str, seeds: list[int]) -> lis
     starts = []
     for seed in seeds:
         result = run_program(env, policy, program, seed=seed, switch=cfg.switch,
-                             time_limit=cfg.call_steps, record=tuple(cfg.at))
+                             time_limit=cfg.call_steps, record=tuple(cfg.at),
+                             record_calls=tuple(c - 1 for c in cfg.calls) or None)
         for h in result.handovers:
             top, bottom = program.calls[h.call].args
             keep = tuple(f"{a}-on-{b}" for a, b in program.goal[:h.call])
@@ -104,7 +113,7 @@ def record_handovers(cfg: HandoverConfig, progress: bool = True) -> Path:
             bar.update(len(seeds))
     starts = [start for key in sorted(found, key=lambda k: k[1]) for start in found[key]]
     if not starts:
-        raise RuntimeError(f"no handovers in {cfg.episodes} episodes: the policy's first call "
-                           "never finished with its stack standing")
+        raise RuntimeError(f"no handovers in {cfg.episodes} episodes: no recorded call was "
+                           "reached with every earlier stack standing")
     return save_starts(cfg.out, starts, program_condition(
         make_program(cfg.program, PROGRAM_OBJECTS[cfg.program])))

@@ -35,7 +35,7 @@ class CallTrace:
 
 @dataclass(frozen=True)
 class Handover:
-    """The physics some steps into a call after the first, every earlier stack standing."""
+    """The physics some steps into a call, every earlier call's stack standing."""
 
     call: int
     """Index of the active call (from 0)."""
@@ -104,14 +104,18 @@ def goal_held(env: RGBStackingEnv, program: Program, *,
 
 def run_program(env: RGBStackingEnv, policy: Teacher, program: Program, *, seed: int,
                 switch: str = "success", time_limit: int = 300,
-                record: tuple[int, ...] = ()) -> ProgramResult:
+                record: tuple[int, ...] = (),
+                record_calls: tuple[int, ...] | None = None) -> ProgramResult:
     """Run ``program`` with ``policy`` as its executor; the episode lasts all calls' limits.
 
     ``env`` must not end episodes on success and must allow ``time_limit`` steps per call.
-    ``record``: steps into every call after the first at which to keep the physics state
-    (:class:`Handover`), where every earlier call's stack still stands: the starts a teacher
-    can continue the program from.
+    ``record``: steps into a call at which to keep the physics state (:class:`Handover`),
+    where every earlier call's stack still stands: the starts a teacher can continue the
+    program from; ``record_calls``: the calls (from 0) that records, every call after the first
+    when ``None`` (the first call's states are the executor's own approach to its first stack).
     """
+    if record_calls is None:
+        record_calls = tuple(range(1, len(program.calls)))
     budget = time_limit * len(program.calls)
     if env.config.terminate_on_success or env.config.max_steps < budget:
         raise ValueError(f"program episodes need RGBStackingEnv(terminate_on_success=False, "
@@ -125,7 +129,7 @@ def run_program(env: RGBStackingEnv, policy: Teacher, program: Program, *, seed:
     handovers: list[Handover] = []
     steps = 0
     for steps in range(1, budget + 1):
-        if (cursor.index and cursor.steps_in_call in record
+        if (cursor.index in record_calls and cursor.steps_in_call in record
                 and all(goal_held(env, program, ignore_robot=True)[:cursor.index])):
             handovers.append(Handover(cursor.index, cursor.steps_in_call, env.scene.get_state()))
         obs, _, _, _, info = env.step(act_checked(policy, obs, steps - 1))

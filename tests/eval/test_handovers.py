@@ -29,3 +29,19 @@ def test_handovers_save_starts_where_the_first_call_left_its_stack(tmp_path, cap
     assert "already exists; choose a new --out" in capsys.readouterr().err
     assert main([*argv[:-1], str(tmp_path / "late.npz"), "--at", "300"]) == 2
     assert "--at takes steps into a call from 0 to 299" in capsys.readouterr().err
+    assert main([*argv[:-1], str(tmp_path / "late.npz"), "--calls", "3"]) == 2
+    assert "--calls takes calls of triple-stack from 1 to 2, got [3]" in capsys.readouterr().err
+
+
+def test_handovers_of_the_first_call_are_the_policys_own_approach(tmp_path):
+    """``--calls 1``: states inside the first call, nothing stacked yet, the first call's task."""
+    out = tmp_path / "first.npz"
+    assert main(["handovers", "--policy", "scripted", "--episodes", "2", "--seed", "10",
+                 "--at", "0,30", "--calls", "1", "--workers", "1", "--out", str(out)]) == 0
+    starts, _ = load_starts(out)
+    assert len(starts) == 4
+    assert {(s.task, s.keep) for s in starts} == {("red-on-blue", ())}
+    env = RGBStackingEnv(render_images=False)
+    at_reset, _ = env.reset(seed=10)
+    np.testing.assert_array_equal(starts[0].physics, at_reset["physics"])
+    assert not np.array_equal(starts[1].physics, at_reset["physics"])

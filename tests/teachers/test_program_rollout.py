@@ -151,6 +151,10 @@ def test_handovers_are_recorded_only_while_earlier_stacks_stand():
     again.reset(seed=0, options={"start_state": result.handovers[1].physics})
     assert is_stacked(again.scene, StackTask("red", "blue"), ignore_robot=True)
     assert is_stacked(again.scene, StackTask("green", "red"), ignore_robot=True)
+    first = run_program(env, teleporter, program, seed=0, record=(0, 5), record_calls=(0,))
+    assert [(h.call, h.steps_in) for h in first.handovers] == [(0, 0), (0, 5)]
+    both = run_program(env, teleporter, program, seed=0, record=(5,), record_calls=(0, 1))
+    assert [(h.call, h.steps_in) for h in both.handovers] == [(0, 5), (1, 5)]
     knocker = _Knocker()
     knocker.bind(env)
     assert run_program(env, knocker, program, seed=0, record=(5, 10)).handovers == ()
