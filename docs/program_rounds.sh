@@ -6,7 +6,7 @@
 # on their merge, bit for bit, without writing it). Every finished stage is skipped on a re-run.
 #
 #   bash docs/program_rounds.sh [WORKDIR]      # from the repository root; WORKDIR: runs/programs
-#   python bench/programs.py --policy checkpoint:WORKDIR/student_r6/last --episodes 50
+#   python bench/programs.py --policy checkpoint:WORKDIR/student_r8/last --episodes 50
 set -euo pipefail
 ROOT=$(pwd)
 DD=$ROOT/.venv/bin/de-distill
@@ -83,4 +83,25 @@ bc student_r6 --dataset triple6_views towers6_views triple_views towers_views re
   rel_b_views one_a_views one_b_views "$DEMO/teacher_views" tower_views \
   --dataset-weights 0.2 0.2 0.1 0.15 0.07 0.07 0.06 0.05 0.05 0.05 \
   --start-weight 10 --start-frames 20 --init-from student_r5c/last --steps 3000
-stage "done: $WORK/student_r6/last"
+stage "rounds 7-8: DAgger on the first call: the expert finishes the student's own calls on sets 1-5"
+OWN=set1,set2,set3,set4,set5,set1,set2,set3  # sets 1-3 twice as often
+own() { [ -e "$2" ] || $DD handovers --policy checkpoint:$1 --sets $OWN --calls 1,2 \
+  --at 0,15,30,45,60,90,120 --out "${@:2}"; }
+own student_r6/last ho_triple7.npz --program triple-stack --episodes 64 --seed 240000
+own student_r6/last ho_towers7.npz --program two-towers --episodes 48 --seed 250000
+finish triple7
+finish towers7
+bc student_r7 --dataset triple7_views towers7_views triple6_views towers6_views triple_views \
+  towers_views rel_a_views rel_b_views one_a_views one_b_views "$DEMO/teacher_views" tower_views \
+  --dataset-weights 0.15 0.15 0.15 0.15 0.07 0.1 0.05 0.05 0.04 0.03 0.03 0.03 \
+  --start-weight 10 --start-frames 20 --init-from student_r6/last --steps 3000
+own student_r7/last ho_triple8.npz --program triple-stack --episodes 64 --seed 260000
+own student_r7/last ho_towers8.npz --program two-towers --episodes 48 --seed 270000
+finish triple8
+finish towers8
+bc student_r8 --dataset triple8_views towers8_views triple7_views towers7_views triple6_views \
+  towers6_views triple_views towers_views rel_a_views rel_b_views one_a_views one_b_views \
+  "$DEMO/teacher_views" tower_views \
+  --dataset-weights 0.12 0.12 0.12 0.12 0.12 0.12 0.05 0.07 0.04 0.04 0.03 0.02 0.02 0.01 \
+  --start-weight 10 --start-frames 20 --init-from student_r7/last --steps 3000
+stage "done: $WORK/student_r8/last"
