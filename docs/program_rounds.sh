@@ -55,14 +55,14 @@ bc student_r4 --dataset "${D4[@]}" --init-from student_sx2/last --steps 1500
 
 stage "round 5: the expert finishes programs from the round-4 student's own handovers"
 MIX=cubes,set1,cubes,set2,cubes,set3,cubes,set4,cubes,set5
-ho() { [ -e "$2" ] || $DD handovers --policy checkpoint:$1 --sets $MIX --out "${@:2}"; }
+ho() { [ -e "$3" ] || $DD handovers --policy checkpoint:$1 --sets $2 --out "${@:3}"; }
 finish() {  # the expert from every start of ho_$1.npz; keep 80%: it finishes ~90% of them
   local k=$(( $("$ROOT/.venv/bin/python" -c "import numpy; print(len(numpy.load('ho_$1.npz')['seed']))") * 8 / 10 ))
   col $1_eps --teacher scripted --starts ho_$1.npz --episodes $k
   ren $1_eps $1_views
 }
-ho student_r4/last ho_triple.npz --at 0,15,30 --program triple-stack --episodes 100 --seed 200000
-ho student_r4/last ho_towers.npz --at 0,15,30 --program two-towers --episodes 60 --seed 210000
+ho student_r4/last $MIX ho_triple.npz --at 0,15,30 --program triple-stack --episodes 100 --seed 200000
+ho student_r4/last $MIX ho_towers.npz --at 0,15,30 --program two-towers --episodes 60 --seed 210000
 finish triple
 finish towers
 E5=("${D4[@]}" triple_views towers_views)
@@ -75,8 +75,8 @@ bc student_r5c --dataset triple_views towers_views rel_a_views rel_b_views one_a
   "$DEMO/teacher_views" tower_views --dataset-weights 0.35 0.25 0.1 0.1 0.05 0.05 0.05 0.05 \
   --init-from student_r5/last --steps 1500
 stage "round 6: the expert relabels round 5c's first steps after a switch; first 20 frames x10"
-ho student_r5c/last ho_triple6.npz --at 0,4,8,12,16,20 --program triple-stack --episodes 60 --seed 220000
-ho student_r5c/last ho_towers6.npz --at 0,4,8,12,16,20 --program two-towers --episodes 40 --seed 230000
+ho student_r5c/last $MIX ho_triple6.npz --at 0,4,8,12,16,20 --program triple-stack --episodes 60 --seed 220000
+ho student_r5c/last $MIX ho_towers6.npz --at 0,4,8,12,16,20 --program two-towers --episodes 40 --seed 230000
 finish triple6
 finish towers6
 bc student_r6 --dataset triple6_views towers6_views triple_views towers_views rel_a_views \
@@ -85,8 +85,7 @@ bc student_r6 --dataset triple6_views towers6_views triple_views towers_views re
   --start-weight 10 --start-frames 20 --init-from student_r5c/last --steps 3000
 stage "rounds 7-8: DAgger on the first call: the expert finishes the student's own calls on sets 1-5"
 OWN=set1,set2,set3,set4,set5,set1,set2,set3  # sets 1-3 twice as often
-own() { [ -e "$2" ] || $DD handovers --policy checkpoint:$1 --sets $OWN --calls 1,2 \
-  --at 0,15,30,45,60,90,120 --out "${@:2}"; }
+own() { ho "$1" $OWN "$2" --calls 1,2 --at 0,15,30,45,60,90,120 "${@:3}"; }
 own student_r6/last ho_triple7.npz --program triple-stack --episodes 64 --seed 240000
 own student_r6/last ho_towers7.npz --program two-towers --episodes 48 --seed 250000
 finish triple7

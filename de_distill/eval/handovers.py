@@ -53,7 +53,7 @@ class HandoverConfig:
     """Rollout processes."""
 
     def validate(self) -> None:
-        make_program(self.program, PROGRAM_OBJECTS[self.program])
+        calls = len(make_program(self.program, PROGRAM_OBJECTS[self.program]).calls)
         check_switch(self.switch)
         for s in self.sets:
             check_object_set(s)
@@ -62,9 +62,8 @@ class HandoverConfig:
         if not self.at or min(self.at) < 0 or max(self.at) >= self.call_steps:
             raise ValueError(f"--at takes steps into a call from 0 to {self.call_steps - 1}, "
                              f"got {list(self.at)}")
-        count = len(make_program(self.program, PROGRAM_OBJECTS[self.program]).calls)
-        if self.calls and (min(self.calls) < 1 or max(self.calls) > count):
-            raise ValueError(f"--calls takes calls of {self.program} from 1 to {count}, "
+        if self.calls and (min(self.calls) < 1 or max(self.calls) > calls):
+            raise ValueError(f"--calls takes calls of {self.program} from 1 to {calls}, "
                              f"got {list(self.calls)}")
         make_teacher(self.policy)
 
