@@ -114,9 +114,11 @@ class TrainConfig:
     """Start from this checkpoint's weights and normalisation (a ``RUN/best``, or
     ``pretrained`` for the shipped teacher) instead of a fresh network; it must match the
     dataset's cameras, image size and representation. Its channel widths replace
-    ``channels``."""
+    ``channels`` and ``embedding_dim``."""
     channels: tuple[int, ...] = (8, 16, 32)
     """ResNet block widths."""
+    embedding_dim: int = 8
+    """Size of each camera's embedding, the only way the views reach the MLP."""
     cache: str = "auto"
     """Where decoded frames live while training: ``memory``, ``disk`` (``RUN/frame_cache``,
     read batch by batch; removed when the run finishes) or ``auto`` (memory when they take at
@@ -186,7 +188,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     config_cls, policy_cls = ARCHITECTURES[cfg.arch]
     cameras = data.cameras
     policy_cfg = config_cls(cameras=cameras, image_size=data.image_size,
-                            channels=tuple(cfg.channels),
+                            channels=tuple(cfg.channels), embedding_dim=cfg.embedding_dim,
                             optimizer_lr=cfg.lr, train_shift=cfg.shift, **settings)
     torch.manual_seed(cfg.seed)
     if cfg.init_from:

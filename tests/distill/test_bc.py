@@ -191,6 +191,18 @@ def test_dagger_stacked_starts_every_second_episode_at_the_switch_point(views, t
     assert not (tmp_path / "bad").exists()
 
 
+def test_network_size_flags_build_and_save_that_network(views, tmp_path):
+    run = tmp_path / "sized"
+    assert main(["train", "--dataset", str(views), "--out", str(run), "--steps", "1",
+                 "--batch-size", "8", "--eval-every", "0", "--no-final-eval",
+                 "--channels", "4", "8", "12", "--embedding-dim", "16"]) == 0
+    policy = load_policy(run / "last")
+    assert policy.config.channels == (4, 8, 12) and policy.config.embedding_dim == 16
+    net = policy.net
+    assert net.project.out_features == 16 and net.blocks[-1].down.out_channels == 12
+    assert net.mlp[0].in_features == 16 * len(policy.config.cameras) + policy.config.state_dim
+
+
 def test_train_bad_inputs(source, views, tmp_path, capsys):
     assert main(["train", "--dataset", str(source), "--arch", "executor",
                  "--out", str(tmp_path / "r")]) == 2
