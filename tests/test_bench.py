@@ -60,3 +60,13 @@ def test_dispatcher_speed_measures_every_backend(monkeypatch, capsys):
     rates = _result(capsys)["frames_per_s"]
     assert set(rates) == {"color/canny", "sim/canny", "color/silhouette", "sim/silhouette"}
     assert all(rate > 0 for rate in rates.values())
+
+
+def test_single_stack_failures_counts_each_episode_once(monkeypatch, capsys):
+    _run(monkeypatch, BENCH / "single_stack_failures.py", "--policy", "scripted",
+         "--sets", "cubes", "--episodes", "2", "--steps", "20,300")
+    (cell,) = _result(capsys)["cells"]
+    within = cell["successes_within"]
+    assert within["20"] == 0  # no stack is built in 20 steps
+    assert within["300"] + sum(cell["failures"].values()) == 2
+    assert within["300"] >= 1  # the expert stacks cubes (100 of 100 in bench/expert.py)
