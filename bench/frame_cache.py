@@ -83,7 +83,7 @@ def _synthetic(frames: int, kind: str, directory: Path) -> tuple[FrameCache, flo
             images.write(first, episode)
     if kind == "disk":
         images.sync()
-    cache = FrameCache([images], [len(state)], torch.from_numpy(state), torch.from_numpy(action),
+    cache = FrameCache([images], torch.from_numpy(state), torch.from_numpy(action),
                        directory if kind == "disk" else None)
     return cache, time.perf_counter() - start
 

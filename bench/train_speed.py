@@ -30,7 +30,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     cfg = ExecutorConfig()
     n = 5000  # synthetic frames: the step is what is timed
-    cache = FrameCache([torch.randint(0, 256, (n, 3, 3, 64, 64), dtype=torch.uint8)], [n],
+    cache = FrameCache([torch.randint(0, 256, (n, 3, 3, 64, 64), dtype=torch.uint8)],
                        torch.randn(n, 8), torch.rand(n, 5) * 2 - 1)
     policy = ExecutorPolicy(cfg).train()
     optimizer = torch.optim.AdamW(policy.parameters(), 1e-3)

@@ -43,6 +43,9 @@ class FlatFile:
         self._fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
         os.ftruncate(self._fd, rows * self.row_bytes)
 
+    def __len__(self) -> int:
+        return self.rows
+
     def write(self, start: int, rows: np.ndarray) -> None:
         data = np.ascontiguousarray(rows, dtype=self.dtype)
         view, offset = memoryview(data).cast("B"), start * self.row_bytes
@@ -98,11 +101,10 @@ class FrameCache:
     """A dataset's frames for sampling: images uint8 (cams, 3, H, W), state and action
     float32, in segments (the dataset's frames, then each batch ``add`` appends)."""
 
-    def __init__(self, segments: list[torch.Tensor | FlatFile], lengths: list[int],
-                 state: torch.Tensor, action: torch.Tensor,
-                 directory: Path | None = None) -> None:
+    def __init__(self, segments: list[torch.Tensor | FlatFile], state: torch.Tensor,
+                 action: torch.Tensor, directory: Path | None = None) -> None:
         self.segments = list(segments)
-        self.offsets = [0, *np.cumsum(lengths).tolist()]
+        self.offsets = [0, *np.cumsum([len(s) for s in segments]).tolist()]
         self.state, self.action = state.float(), action.float()
         self.directory = directory
         """Where a disk cache's files live (None: in memory)."""
@@ -124,7 +126,7 @@ class FrameCache:
                 images[start:start + len(views)] = torch.from_numpy(views)
                 for name, column in columns.items():
                     column[start:start + len(views)] = data[name]
-            return cls([images], [frames], torch.from_numpy(columns[STATE]),
+            return cls([images], torch.from_numpy(columns[STATE]),
                        torch.from_numpy(columns[ACTION]))
         if directory is None:
             raise ValueError("a disk frame cache needs a directory")
@@ -147,7 +149,7 @@ class FrameCache:
         for name in dims:
             columns[name] = torch.from_numpy(flat[name].read(np.arange(frames)))
             flat[name].close()
-        return cls([flat["images"]], [frames], columns[STATE], columns[ACTION], directory)
+        return cls([flat["images"]], columns[STATE], columns[ACTION], directory)
 
     @classmethod
     def build_many(cls, datasets: list, cameras: tuple[str, ...], kind: str = "memory",
@@ -164,9 +166,8 @@ class FrameCache:
             raise ValueError("a disk frame cache needs a directory")
         parts = [cls.build(ds, cameras, kind, directory / f"dataset{k}" if directory else None,
                            progress) for k, ds in enumerate(datasets)]
-        return cls([p.segments[0] for p in parts], [len(p) for p in parts],
-                   torch.cat([p.state for p in parts]), torch.cat([p.action for p in parts]),
-                   directory if kind == "disk" else None)
+        return cls([p.segments[0] for p in parts], torch.cat([p.state for p in parts]),
+                   torch.cat([p.action for p in parts]), directory if kind == "disk" else None)
 
     @property
     def kind(self) -> str:
