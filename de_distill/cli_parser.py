@@ -324,6 +324,9 @@ def build_parser() -> argparse.ArgumentParser:
     re_.add_argument("--task", type=_any_task, default=None,
                      help="task override, e.g. 'stack green on red'")
     re_.add_argument("--owlvit-model", default="", help="OWL-ViT model directory")
+    re_.add_argument("--image-size", type=_positive, default=0,
+                     help="side of the views (default: the recorded images'); another size "
+                          "renders them from the physics (sim backend, silhouette edges)")
 
     me = add_command("merge", help="several datasets as one (LeRobot's merge, our metadata "
                      "joined)")

@@ -49,6 +49,10 @@ class RenderConfig:
     """Task override; empty: each episode's own task."""
     owlvit_model: str = ""
     """Model directory or hub id for the ``owlvit`` backend."""
+    image_size: int = 0
+    """Side of the rendered views; 0: the source's camera size. Another size needs the sim
+    backend with silhouette edges, which render the masks and outlines from the recorded
+    physics at that size (an executor that sees more pixels than were recorded)."""
 
 
 class DatasetRenderer:
@@ -78,6 +82,16 @@ class DatasetRenderer:
         if self.edges == "silhouette" and cfg.backend not in ("sim", "color"):
             raise ValueError(f"--edges silhouette needs the sim or color backend, which can tell "
                              f"the foreground from the background; {cfg.backend} cannot")
+        recorded_side = int(self.source.meta.features[IMAGE_PREFIX + self.cameras[0]]["shape"][0])
+        self.size = cfg.image_size or recorded_side
+        if self.size != recorded_side and (cfg.backend != "sim" or self.edges != "silhouette"):
+            raise ValueError(f"--image-size {self.size} differs from the recorded "
+                             f"{recorded_side}x{recorded_side} images: only --backend sim with "
+                             f"silhouette edges renders views from the physics at another size "
+                             f"(or leave --image-size out)")
+        if self.size != recorded_side and self.size % 16:
+            raise ValueError(f"--image-size must be a multiple of 16 (the executor halves it "
+                             f"four times), got {self.size}")
         self.override = parse_task(cfg.task) if cfg.task else None
         kwargs: dict = {"model": cfg.owlvit_model} if cfg.backend == "owlvit" else {}
         if cfg.backend == "color" and self.edges == "silhouette":
@@ -94,7 +108,8 @@ class DatasetRenderer:
         features = {k: dict(v) for k, v in self.source.meta.features.items()
                     if k not in LEROBOT_COLUMNS}
         for cam in self.cameras:
-            view = dict(features[IMAGE_PREFIX + cam], dtype="image")
+            view = dict(features[IMAGE_PREFIX + cam], dtype="image",
+                        shape=(self.size, self.size, 3))
             view.pop("info", None)
             features[IMAGE_PREFIX + cam] = view
         self.features = features
@@ -128,8 +143,7 @@ class DatasetRenderer:
         objects = self.recorded["episodes"][episode]["objects"]
         layout = SceneLayout(objects=tuple((n, object_spec(i)) for n, i in objects.items()))
         if layout not in self._scenes:
-            size = int(self.features[IMAGE_PREFIX + self.cameras[0]]["shape"][0])
-            self._scenes[layout] = Scene(layout, size)
+            self._scenes[layout] = Scene(layout, self.size)
         return Dispatcher(make_segmenter("sim", scene=self._scenes[layout]),
                           self.cfg.representation, self.edges)
 
@@ -163,7 +177,7 @@ class DatasetRenderer:
             return writer.finish({
                 "derived_from": str(Path(cfg.input).resolve()), "backend": cfg.backend,
                 "representation": cfg.representation, "edges": self.edges,
-                "task_override": cfg.task or None,
+                "task_override": cfg.task or None, "image_size": self.size,
                 "source": {k: v for k, v in self.recorded.items() if k != "episodes"},
             })
         finally:

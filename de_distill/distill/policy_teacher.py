@@ -10,6 +10,7 @@ import torch
 from de_distill.dispatcher import Dispatcher, make_segmenter, scene_dispatcher
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.scene import Scene
 from de_distill.sim.tasks import Task, parse_task
 from de_distill.teachers.base import Teacher
 
@@ -34,6 +35,7 @@ class StudentTeacher(Teacher):
         self.uses_dispatcher = cfg.representation != "rgb"
         self._env: RGBStackingEnv | None = None
         self._dispatcher: Dispatcher | None = None
+        self._view_scene: Scene | None = None
 
     def bind(self, env: RGBStackingEnv) -> None:
         self._env = env.unwrapped
@@ -50,10 +52,29 @@ class StudentTeacher(Teacher):
             self._dispatcher = Dispatcher(make_segmenter(self.backend), cfg.representation,
                                           cfg.edge_method)
         else:
-            self._dispatcher = scene_dispatcher(self._env.scene, self.backend,
+            self._dispatcher = scene_dispatcher(self._scene_for_views(), self.backend,
                                                 cfg.representation, cfg.edge_method,
                                                 tuple(cfg.cameras))
         self._dispatcher.set_task(task.text)
+
+    def _scene_for_views(self) -> Scene:
+        """The scene the dispatcher renders from: the environment's own, or, for an executor
+        of another image size, the same layout at the executor's size, its views rendered
+        from the physics as ``render --image-size`` renders them for training."""
+        scene, cfg = self._env.scene, self.policy.config
+        if scene.image_size == cfg.image_size:
+            return scene
+        if self.backend != "sim" or cfg.edge_method != "silhouette":
+            raise ValueError(f"this executor reads {cfg.image_size}x{cfg.image_size} views and "
+                             f"the environment renders {scene.image_size}x{scene.image_size}: "
+                             f"only the sim backend with silhouette edges renders views at "
+                             f"another size; make the environment with "
+                             f"image_size={cfg.image_size}")
+        if self._view_scene is None or self._view_scene.layout != scene.layout:
+            if self._view_scene is not None:
+                self._view_scene.close()
+            self._view_scene = Scene(scene.layout, cfg.image_size)
+        return self._view_scene
 
     def inputs(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """The policy's per-camera input images: dispatcher views, or raw RGB."""

@@ -141,3 +141,31 @@ def test_the_default_edges_are_silhouettes_with_the_sim_backend(views):
     """``--edges auto``, the default: the sim backend knows the foreground."""
     assert RenderConfig(input="x", out="y").edges == "auto"
     assert read_metadata(views)["edges"] == "silhouette"
+
+
+def test_views_at_another_size_are_rendered_from_the_physics(recording, tmp_path, capsys):
+    """``--image-size 128`` on 64 px recordings: the sim masks at 128 px from the physics."""
+    out = tmp_path / "big"
+    assert main(["render", "--input", str(recording), "--out", str(out),
+                 "--image-size", "128"]) == 0
+    b = read_episode(_load(out), 0)
+    meta = read_metadata(out)
+    assert meta["image_size"] == 128
+    env = RGBStackingEnv(object_set=meta["episodes"][0]["object_set"], image_size=128)
+    env.reset(seed=meta["episodes"][0]["seed"])
+    labels = {n: k + 1 for k, n in enumerate(env.scene.object_names)}
+    for t in (0, len(b[ACTION]) - 1):
+        env.scene.set_state(b[PHYSICS][t])
+        seg = env.scene.segmentation()
+        for cam in CAMERA_NAMES:
+            view = b[camera_key(cam)][t]
+            assert view.shape == (128, 128, 3)
+            np.testing.assert_array_equal(view[..., 0] > 0, seg[cam] == labels["red"])
+            np.testing.assert_array_equal(view[..., 1] > 0, seg[cam] == labels["blue"])
+    capsys.readouterr()
+    for flags, message in ((["--backend", "color", "--image-size", "128"], "only --backend sim"),
+                           (["--image-size", "100"], "multiple of 16")):
+        assert main(["render", "--input", str(recording), "--out", str(tmp_path / "o"),
+                     *flags]) == 2
+        assert message in capsys.readouterr().err
+    assert not is_dataset(tmp_path / "o")

@@ -140,3 +140,31 @@ def test_missing_features_and_wrong_image_sizes_are_one_line_errors():
         policy.select_action({"observation.state": good["observation.state"]})
     with pytest.raises(ValueError, match="reads 64x64 images, got 96x96.*--env.image_size=64"):
         policy.select_action(good | {"observation.images.front_left": torch.zeros(1, 3, 96, 96)})
+
+
+def test_an_executor_of_larger_views_sees_them_rendered_from_the_physics():
+    """A 128 px executor in a 64 px environment (sim backend): the views a 128 px environment's
+    dispatcher gives for the same state; other backends refuse in one line."""
+    from de_distill.dispatcher import scene_dispatcher
+
+    policy = ExecutorPolicy(ExecutorConfig(image_size=128, edge_method="silhouette"))
+    cfg = policy.config
+    student = StudentTeacher(policy, "sim")
+    env, big = RGBStackingEnv(object_set="set1"), RGBStackingEnv(object_set="set1", image_size=128)
+    student.bind(env)
+    obs, _ = env.reset(seed=3, options={"task": "green-on-red"})
+    big_obs, _ = big.reset(seed=3, options={"task": "green-on-red"})
+    student.reset(env.task)
+    dispatcher = scene_dispatcher(big.scene, "sim", cfg.representation, cfg.edge_method,
+                                  tuple(cfg.cameras))
+    dispatcher.set_task(env.task.text)
+    expected = dispatcher.views({c: big_obs[c] for c in cfg.cameras}, big_obs["physics"])
+    seen = student.inputs(obs)
+    for cam in cfg.cameras:
+        assert seen[cam].shape == (128, 128, 3) and seen[cam][..., 0].any()
+        np.testing.assert_array_equal(seen[cam], expected[cam])
+    assert student.act(obs).shape == (5,)
+    colour = StudentTeacher(policy, "color")
+    colour.bind(env)
+    with pytest.raises(ValueError, match="reads 128x128 views.*image_size=128"):
+        colour.reset(env.task)
