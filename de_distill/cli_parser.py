@@ -391,10 +391,12 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--dagger-stacked", type=_stacks, default=(),
                     help="stacks built into every second DAgger episode's start, TOP-on-BOTTOM "
                          "(a program's switch point: --dagger-stacked blue-on-green)")
-    tr.add_argument("--channels", type=_positive, nargs=3, default=(8, 16, 32),
-                    metavar="C", help="widths of the network's three ResNet blocks")
-    tr.add_argument("--embedding-dim", type=_positive, default=8,
-                    help="size of each camera's embedding (the views' way into the MLP)")
+    tr.add_argument("--channels", type=_positive, nargs=3, default=None, metavar="C",
+                    help="widths of the network's three ResNet blocks (default 8 16 32, or "
+                         "the --init-from checkpoint's)")
+    tr.add_argument("--embedding-dim", type=_positive, default=None,
+                    help="size of each camera's embedding, the views' way into the MLP "
+                         "(default 8, or the --init-from checkpoint's)")
     tr.add_argument("--seed", type=int, default=0, help="seed of weights and batches")
     tr.add_argument("--mixed-precision", choices=MIXED_PRECISION, default="no",
                     help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX, slower "

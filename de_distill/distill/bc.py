@@ -113,12 +113,14 @@ class TrainConfig:
     init_from: str = ""
     """Start from this checkpoint's weights and normalisation (a ``RUN/best``, or
     ``pretrained`` for the shipped teacher) instead of a fresh network; it must match the
-    dataset's cameras, image size and representation. Its channel widths replace
-    ``channels`` and ``embedding_dim``."""
-    channels: tuple[int, ...] = (8, 16, 32)
-    """ResNet block widths."""
-    embedding_dim: int = 8
-    """Size of each camera's embedding, the only way the views reach the MLP."""
+    dataset's cameras, image size and representation, and ``channels`` and ``embedding_dim``
+    where they are given (its weights fix its size)."""
+    channels: tuple[int, ...] | None = None
+    """ResNet block widths; ``None``: the network's default (8, 16, 32), or the
+    ``init_from`` checkpoint's."""
+    embedding_dim: int | None = None
+    """Size of each camera's embedding, the only way the views reach the MLP; ``None``: the
+    network's default (8), or the ``init_from`` checkpoint's."""
     cache: str = "auto"
     """Where decoded frames live while training: ``memory``, ``disk`` (``RUN/frame_cache``,
     read batch by batch; removed when the run finishes) or ``auto`` (memory when they take at
@@ -127,8 +129,9 @@ class TrainConfig:
     """Free-form notes stored with the run."""
 
 
-def _initial_policy(path: Path, expected: ExecutorConfig) -> ExecutorPolicy:
-    """The checkpoint at ``path`` to start from; refused unless it sees what the data holds."""
+def _initial_policy(path: Path, expected: ExecutorConfig, size: dict) -> ExecutorPolicy:
+    """The checkpoint at ``path`` to start from; refused unless it sees what the data holds
+    and has the network ``size`` asks for (the given ``channels`` / ``embedding_dim``)."""
     try:
         policy = load_policy(path)
     except ValueError as err:
@@ -141,6 +144,12 @@ def _initial_policy(path: Path, expected: ExecutorConfig) -> ExecutorPolicy:
     if sees(got) != sees(expected):
         raise ValueError(f"--init-from {path} is a {sees(got)}, but the dataset needs a "
                          f"{sees(expected)}; pick a checkpoint trained on such data")
+    for name, wanted in size.items():
+        if getattr(got, name) != wanted:
+            flag = "--" + name.replace("_", "-")
+            raise ValueError(f"--init-from {path} has {name} {getattr(got, name)}, not the "
+                             f"{wanted} {flag} asks for: its weights fix the network's size; "
+                             f"leave {flag} out")
     # what the new data says: its task, the segmentation backend it was rendered with
     got.trained_task, got.backend = expected.trained_task, expected.backend
     got.optimizer_lr, got.train_shift = expected.optimizer_lr, expected.train_shift
@@ -187,13 +196,14 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     sets = cfg.eval_sets or data.sets
     config_cls, policy_cls = ARCHITECTURES[cfg.arch]
     cameras = data.cameras
-    policy_cfg = config_cls(cameras=cameras, image_size=data.image_size,
-                            channels=tuple(cfg.channels), embedding_dim=cfg.embedding_dim,
-                            optimizer_lr=cfg.lr, train_shift=cfg.shift, **settings)
+    size = {k: v for k, v in (("channels", cfg.channels and tuple(cfg.channels)),
+                              ("embedding_dim", cfg.embedding_dim)) if v is not None}
+    policy_cfg = config_cls(cameras=cameras, image_size=data.image_size, optimizer_lr=cfg.lr,
+                            train_shift=cfg.shift, **size, **settings)
     torch.manual_seed(cfg.seed)
     if cfg.init_from:
         policy = _initial_policy(PRETRAINED_DIR if cfg.init_from == "pretrained"
-                                 else Path(cfg.init_from), policy_cfg)
+                                 else Path(cfg.init_from), policy_cfg, size)
     else:
         policy = policy_cls(policy_cfg, dataset_stats=data.stats)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)

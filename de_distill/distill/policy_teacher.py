@@ -68,8 +68,8 @@ class StudentTeacher(Teacher):
             raise ValueError(f"this executor reads {cfg.image_size}x{cfg.image_size} views and "
                              f"the environment renders {scene.image_size}x{scene.image_size}: "
                              f"only the sim backend with silhouette edges renders views at "
-                             f"another size; make the environment with "
-                             f"image_size={cfg.image_size}")
+                             f"another size: use checkpoint:PATH#sim, or an environment "
+                             f"made with image_size={cfg.image_size}")
         if self._view_scene is None or self._view_scene.layout != scene.layout:
             if self._view_scene is not None:
                 self._view_scene.close()

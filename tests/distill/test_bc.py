@@ -203,6 +203,25 @@ def test_network_size_flags_build_and_save_that_network(views, tmp_path):
     assert net.mlp[0].in_features == 16 * len(policy.config.cameras) + policy.config.state_dim
 
 
+def test_init_from_keeps_the_checkpoints_size_and_refuses_another(views, tmp_path, capsys):
+    sized = tmp_path / "sized"
+    flags = ["--dataset", str(views), "--steps", "1", "--batch-size", "8", "--eval-every", "0",
+             "--no-final-eval"]
+    assert main(["train", *flags, "--out", str(sized), "--channels", "4", "8", "12",
+                 "--embedding-dim", "16"]) == 0
+    for name, size in (("same", ["--channels", "4", "8", "12"]), ("kept", [])):
+        assert main(["train", *flags, "--out", str(tmp_path / name), "--init-from",
+                     str(sized / "last"), *size]) == 0
+        config = load_policy(tmp_path / name / "last").config
+        assert config.channels == (4, 8, 12) and config.embedding_dim == 16
+    capsys.readouterr()
+    assert main(["train", *flags, "--out", str(tmp_path / "bad"), "--init-from",
+                 str(sized / "last"), "--embedding-dim", "8"]) == 2
+    err = capsys.readouterr().err
+    assert "has embedding_dim 16, not the 8" in err and "leave --embedding-dim out" in err
+    assert not (tmp_path / "bad").exists()
+
+
 def test_train_bad_inputs(source, views, tmp_path, capsys):
     assert main(["train", "--dataset", str(source), "--arch", "executor",
                  "--out", str(tmp_path / "r")]) == 2
