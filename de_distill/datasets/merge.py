@@ -9,7 +9,7 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from de_distill.datasets.features import METADATA_FILE
+from de_distill.datasets.features import IMAGE_PREFIX, METADATA_FILE
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.recording import partial_path, read_metadata
 from de_distill.locking import writes_output
@@ -44,8 +44,11 @@ def _check_features(datasets: list, roots: list[Path], drop: tuple[str, ...]) ->
         for name in sorted((set(first) | set(features)) - set(drop)):
             a, b = first.get(name), features.get(name)
             if _kind(a) != _kind(b):
+                fix = ("render them at one size (render --image-size)"
+                       if name.startswith(IMAGE_PREFIX) and a and b else
+                       f"leave it out with --drop {name}")
                 raise ValueError(f"cannot merge {root}: its {name} is {_kind(b)}, "
-                                 f"{_kind(a)} in {roots[0]}; leave it out with --drop {name}")
+                                 f"{_kind(a)} in {roots[0]}; {fix}")
 
 
 def _kind(feature: dict | None) -> str:

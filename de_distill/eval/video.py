@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from de_distill.datasets.episode_writer import encode_video
@@ -31,6 +32,15 @@ def write_mp4(path: str | Path, frames: list[np.ndarray], fps: int = 20) -> Path
     return path
 
 
+def _stack_rows(rows: list[np.ndarray]) -> np.ndarray:
+    """Rows one above the other, each scaled (nearest pixel) to the widest: an executor's
+    views can be larger than the cameras' images (``render --image-size``)."""
+    width = max(row.shape[1] for row in rows)
+    return np.concatenate([row if row.shape[1] == width else cv2.resize(
+        row, (width, round(row.shape[0] * width / row.shape[1])),
+        interpolation=cv2.INTER_NEAREST) for row in rows], axis=0)
+
+
 def rollout_video(path: Path, env: RGBStackingEnv, policy: Teacher, task: Task,
                   seed: int, scale: int = 2) -> tuple[Path, bool]:
     """One episode: top row the cameras' RGB, bottom row the policy's inputs (if it has a
@@ -44,7 +54,7 @@ def rollout_video(path: Path, env: RGBStackingEnv, policy: Teacher, task: Task,
         if inputs is not None and getattr(policy, "uses_dispatcher", False):
             views = inputs(obs)
             rows.append(np.concatenate([views[c] for c in CAMERA_NAMES], axis=1))
-        frame = np.concatenate(rows, axis=0)
+        frame = _stack_rows(rows)
         frames.append(frame.repeat(scale, axis=0).repeat(scale, axis=1))
         obs, _, terminated, truncated, info = env.step(act_checked(policy, obs, step))
         if terminated or truncated:

@@ -68,3 +68,14 @@ def test_merge_names_a_differing_feature_and_leaves_it_out_on_request(views, tmp
     for key in ("observation.state", "action", "observation.images.front_left"):
         assert (last[key] == single[len(single) - 1][key]).all()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bare", "both"]
+
+
+def test_merge_refuses_views_of_two_sizes_naming_the_fix(source, views, tmp_path, capsys):
+    big = tmp_path / "big"
+    assert main(["render", "--input", str(source), "--out", str(big), "--image-size", "128"]) == 0
+    capsys.readouterr()
+    assert main(["merge", str(views), str(big), "--out", str(tmp_path / "both")]) == 2
+    err = capsys.readouterr().err
+    assert "image (128, 128, 3), image (64, 64, 3)" in err
+    assert "render them at one size (render --image-size)" in err and "--drop" not in err
+    assert not (tmp_path / "both").exists()
