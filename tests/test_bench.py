@@ -70,3 +70,37 @@ def test_single_stack_failures_counts_each_episode_once(monkeypatch, capsys):
     assert within["20"] == 0  # no stack is built in 20 steps
     assert within["300"] + sum(cell["failures"].values()) == 2
     assert within["300"] >= 1  # the expert stacks cubes (100 of 100 in bench/expert.py)
+
+
+
+
+def test_release_poses_records_the_step_the_gripper_lets_go_over_the_bottom():
+    from de_distill.sim import RGBStackingEnv, StackTask
+    from de_distill.teachers import make_teacher
+
+    bench = runpy.run_path(str(BENCH / "release_poses.py"))
+    env = RGBStackingEnv(object_set="cubes", max_steps=300, render_images=False)
+    expert = make_teacher("scripted")
+    expert.bind(env)
+    holding: list[bool] = []  # before each action: does the gripper hold the top?
+
+    class Noting:
+        def reset(self, task):
+            holding.clear()
+            expert.reset(task)
+
+        def act(self, observation):
+            holding.append(env.scene.grasped_object() == "red")
+            return expert.act(observation)
+
+    successes = 0
+    for seed in (0, 1):
+        result = bench["episode"](env, Noting(), StackTask("red", "blue"), seed)
+        holding.append(env.scene.grasped_object() == "red")  # the state after the last step
+        successes += result["success"]
+        if result["success"]:  # let go right at the step recorded, the stack square
+            release = result["release"]
+            assert holding[release["step"] - 1] and not holding[release["step"]]
+            assert release["offset_mm"] < 10 and release["tilt_deg"] < 10
+            assert 0 <= result["lifted_tilt_deg"] < 10  # lifted square, 2 cm up
+    assert successes >= 1  # the expert stacks cubes
