@@ -12,7 +12,7 @@ from __future__ import annotations
 import contextlib
 import json
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -206,6 +206,9 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                                  else Path(cfg.init_from), policy_cfg, size)
     else:
         policy = policy_cls(policy_cfg, dataset_stats=data.stats)
+    # the run records the size it built (a default or the checkpoint's), as resume compares it
+    cfg = replace(cfg, channels=tuple(policy.config.channels),
+                  embedding_dim=policy.config.embedding_dim)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total_steps = cfg.steps + cfg.dagger_rounds * cfg.dagger_steps
 

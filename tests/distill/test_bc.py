@@ -214,6 +214,8 @@ def test_init_from_keeps_the_checkpoints_size_and_refuses_another(views, tmp_pat
                      str(sized / "last"), *size]) == 0
         config = load_policy(tmp_path / name / "last").config
         assert config.channels == (4, 8, 12) and config.embedding_dim == 16
+        saved = json.loads((tmp_path / name / "train_config.json").read_text())
+        assert saved["channels"] == [4, 8, 12] and saved["embedding_dim"] == 16  # as built
     capsys.readouterr()
     assert main(["train", *flags, "--out", str(tmp_path / "bad"), "--init-from",
                  str(sized / "last"), "--embedding-dim", "8"]) == 2
