@@ -20,6 +20,7 @@ import json
 import time
 
 import numpy as np
+from students import add_single_stack_flags
 
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.scene import Scene
@@ -101,10 +102,7 @@ def run(policy_spec: str, task: StackTask, object_set: str, episodes: int, steps
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--policy", action="append", required=True, help="repeatable")
-    parser.add_argument("--task", default="red-on-blue")
-    parser.add_argument("--sets", default="set1,set2,set3")
-    parser.add_argument("--episodes", type=int, default=30)
+    add_single_stack_flags(parser)
     parser.add_argument("--steps", type=int, default=400)
     args = parser.parse_args()
     start = time.time()

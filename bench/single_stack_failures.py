@@ -17,6 +17,8 @@ import json
 import time
 from collections import Counter
 
+from students import add_single_stack_flags
+
 from de_distill.dispatcher.parsing import ExecutorCall
 from de_distill.dispatcher.programs import Program
 from de_distill.sim.seeds import EVAL_SEED
@@ -48,10 +50,7 @@ def run(policy_spec: str, task: StackTask, object_set: str, episodes: int,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--policy", action="append", required=True, help="repeatable")
-    parser.add_argument("--task", default="red-on-blue")
-    parser.add_argument("--sets", default="set1,set2,set3")
-    parser.add_argument("--episodes", type=int, default=30)
+    add_single_stack_flags(parser)
     parser.add_argument("--steps", default="400,800", help="step limits, comma-separated")
     args = parser.parse_args()
     start = time.time()

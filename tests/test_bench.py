@@ -74,10 +74,11 @@ def test_single_stack_failures_counts_each_episode_once(monkeypatch, capsys):
 
 
 
-def test_release_poses_records_the_step_the_gripper_lets_go_over_the_bottom():
+def test_release_poses_records_the_step_the_gripper_lets_go_over_the_bottom(monkeypatch):
     from de_distill.sim import RGBStackingEnv, StackTask
     from de_distill.teachers import make_teacher
 
+    monkeypatch.syspath_prepend(str(BENCH))  # it imports bench/students.py
     bench = runpy.run_path(str(BENCH / "release_poses.py"))
     env = RGBStackingEnv(object_set="cubes", max_steps=300, render_images=False)
     expert = make_teacher("scripted")
