@@ -72,8 +72,6 @@ def test_single_stack_failures_counts_each_episode_once(monkeypatch, capsys):
     assert within["300"] >= 1  # the expert stacks cubes (100 of 100 in bench/expert.py)
 
 
-
-
 def test_release_poses_records_the_step_the_gripper_lets_go_over_the_bottom(monkeypatch):
     from de_distill.sim import RGBStackingEnv, StackTask
     from de_distill.teachers import make_teacher
