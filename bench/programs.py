@@ -45,16 +45,23 @@ def _run_chunk(key: tuple) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--policy", action="append", default=None)
-    parser.add_argument("--programs", default="triple-stack,two-towers,four-stack")
-    parser.add_argument("--sets", default="cubes")
-    parser.add_argument("--switch", default="time,success")
-    parser.add_argument("--episodes", type=int, default=50)
-    parser.add_argument("--chunk", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=EVAL_SEED)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--out", default="outputs/bench_programs")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policy", action="append", default=None,
+                        help="executor to run the programs with, repeatable (scripted, "
+                             "checkpoint:DIR, ...; default: the expert and make demo's student)")
+    parser.add_argument("--programs", default="triple-stack,two-towers,four-stack",
+                        help="comma-separated dispatcher programs")
+    parser.add_argument("--sets", default="cubes", help="comma-separated object sets")
+    parser.add_argument("--switch", default="time,success",
+                        help="comma-separated rules for moving to a program's next call")
+    parser.add_argument("--episodes", type=int, default=50, help="program episodes per cell")
+    parser.add_argument("--chunk", type=int, default=10,
+                        help="episodes per cached chunk (the unit of resuming)")
+    parser.add_argument("--seed", type=int, default=EVAL_SEED,
+                        help="seed of a cell's first episode")
+    parser.add_argument("--workers", type=int, default=2, help="processes running chunks")
+    parser.add_argument("--out", default="outputs/bench_programs",
+                        help="folder of cached chunks; a re-run reuses them")
     args = parser.parse_args()
     policies = tuple(args.policy or ("scripted", "checkpoint:outputs/demo/student/best"))
     cells = [(p, prog, sw, s) for p in policies for prog in args.programs.split(",")
