@@ -79,7 +79,9 @@ def _finetune(args: argparse.Namespace) -> str:
     else:
         from de_distill.distill.self_imitation import SelfImitationConfig, self_imitate
 
-        run = self_imitate(_config(SelfImitationConfig, args, steps=args.round_steps))
+        anchors = tuple(map(str, args.dataset or ()))
+        run = self_imitate(_config(SelfImitationConfig, args, steps=args.round_steps,
+                                   dataset=anchors))
     return f"run: {run} (best policy in {run / 'best'})"
 
 

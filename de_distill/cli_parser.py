@@ -451,8 +451,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="scripted: the privileged route (DAgger), every visited state kept "
                          "with the scripted expert's action; default: the executor's own "
                          "actions in the calls that succeeded")
-    si.add_argument("--dataset", type=Path, default=None,
-                    help="the BC dataset kept as anchor (default: the policy's run's)")
+    si.add_argument("--dataset", type=Path, nargs="+", default=None,
+                    help="the BC datasets kept as anchor, several as their merge would be "
+                         "(default: the ones the policy's run trained on)")
     si.add_argument("--cache", choices=FRAME_CACHES, default="auto", help=CACHE_HELP)
     ppo = ft.add_argument_group("ppo")
     ppo.add_argument("--steps", type=_positive, default=100_000, help="environment steps")

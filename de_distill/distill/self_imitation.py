@@ -24,7 +24,6 @@ import torch
 from tqdm import tqdm
 
 from de_distill.datasets.features import camera_key
-from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.staging import write_npz
 from de_distill.dispatcher.programs import check_program
 from de_distill.distill.batches import frame_batch
@@ -36,6 +35,7 @@ from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.precision import autocast_bf16
 from de_distill.distill.rl_env import cell_key
 from de_distill.distill.self_imitation_rollouts import rollout_round, rollout_summary
+from de_distill.distill.training_data import open_training_data
 from de_distill.locking import writes_output
 from de_distill.resume import report_run_complete
 from de_distill.sim.seeds import self_imitation_seed
@@ -50,9 +50,10 @@ class SelfImitationConfig:
     """Behaviour-cloned executor checkpoint (``RUN/best`` or ``RUN/last``)."""
     out: str
     """Run directory: ``best/``, ``last/``, ``rounds/round_K.npz`` (the successes), ``tb/``."""
-    dataset: str = ""
-    """The BC dataset (rendered views) kept as the anchor; default: the one ``policy``'s run
-    trained on (its ``train_config.json``)."""
+    dataset: tuple[str, ...] = ()
+    """The BC datasets (rendered views) kept as the anchor, several as their merge would be;
+    default: the ones ``policy``'s run trained on (its ``train_config.json``: ``dataset``
+    and ``more_datasets``)."""
     pairs: tuple[str, ...] = tuple(p.name for p in ALL_PAIRS)
     """Colour pairs drawn per episode (``TOP-on-BOTTOM``)."""
     sets: tuple[str, ...] = ("cubes",)
@@ -124,14 +125,15 @@ class SelfImitationConfig:
     """Free-form notes stored with the run."""
 
 
-def _anchor_dataset(cfg: SelfImitationConfig) -> str:
+def _anchor_datasets(cfg: SelfImitationConfig) -> list[str]:
     if cfg.dataset:
-        return cfg.dataset
+        return list(cfg.dataset)
     config = Path(cfg.policy).parent / "train_config.json"
     if not config.is_file():
-        raise ValueError(f"no --dataset given and {config} is missing; pass the BC dataset "
+        raise ValueError(f"no --dataset given and {config} is missing; pass the BC datasets "
                          "the policy was trained on as --dataset")
-    return json.loads(config.read_text())["dataset"]
+    trained = json.loads(config.read_text())
+    return [trained["dataset"], *trained.get("more_datasets", ())]
 
 
 @writes_output("finetune", lambda cfg, *_, **__: cfg.out)
@@ -162,12 +164,14 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
     bf16 = autocast_bf16(cfg.mixed_precision)
     run = Path(cfg.out)
     policy = load_run_executor(cfg.policy, run, cfg.resume)
-    dataset = open_dataset(_anchor_dataset(cfg))
+    anchors = _anchor_datasets(cfg)
+    data = open_training_data(
+        anchors, "monolithic" if policy.config.representation == "rgb" else "executor")
     cameras = policy.config.cameras
-    missing = [c for c in cameras if camera_key(c) not in dataset.meta.features]
+    missing = [c for c in cameras if camera_key(c) not in data.datasets[0].meta.features]
     if missing:
         raise ValueError(f"the BC dataset has no {', '.join(missing)} views the policy needs; "
-                         "pass the dataset it was trained on as --dataset")
+                         "pass the datasets it was trained on as --dataset")
     torch.manual_seed(cfg.seed)
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
@@ -181,7 +185,7 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
             return run
     run.mkdir(parents=True, exist_ok=True)
     (run / "self_imitation_config.json").write_text(json.dumps(
-        asdict(cfg) | {"bf16_autocast": bf16}, indent=1))
+        asdict(cfg) | {"anchor_datasets": anchors, "bf16_autocast": bf16}, indent=1))
     tb = SummaryWriter(run / "tb")
     sets = cfg.eval_sets or cfg.sets
 
@@ -204,7 +208,8 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
     def round_file(k: int) -> Path:
         return run / "rounds" / f"round_{k}.npz"
 
-    cache = FrameCache.build(dataset, cameras, cfg.cache, run / "frame_cache", progress)
+    cache = FrameCache.build_many(data.datasets, cameras, cfg.cache, run / "frame_cache",
+                                  progress)
     anchor_frames = len(cache)
     weights = [np.ones(anchor_frames)]  # inverse-success: sampling weight of each cached frame
     episode_cell, episode_success = [], []  # every rollout so far, for cell_sampling=failure

@@ -1,4 +1,5 @@
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -30,7 +31,7 @@ def anchor(tmp_path_factory):
 
 def _cfg(anchor, out, **kw) -> SelfImitationConfig:
     views, policy = anchor
-    base = dict(policy=str(policy), out=str(out), dataset=str(views), pairs=("green-on-red",),
+    base = dict(policy=str(policy), out=str(out), dataset=(str(views),), pairs=("green-on-red",),
                 sets=("cubes",), rounds=1, episodes=2, steps=20, batch_size=16, num_envs=1,
                 max_steps=30, eval_episodes=1, mixed_precision="no")
     return SelfImitationConfig(**(base | kw))
@@ -118,18 +119,23 @@ def test_inverse_success_weighting_favours_the_cell_that_fails(anchor, tmp_path)
     assert abs(first["uniform"]) < 0.25 and first["inverse-success"] < -0.4
 
 
-def test_the_anchor_defaults_to_the_policys_training_dataset(anchor, tmp_path):
+def test_the_anchor_defaults_to_the_policys_training_datasets(anchor, tmp_path):
     views, policy = anchor
-    with pytest.raises(ValueError, match="pass the BC dataset"):
-        self_imitate(_cfg(anchor, tmp_path / "no_config", dataset=""), progress=False)
+    with pytest.raises(ValueError, match="pass the BC datasets"):
+        self_imitate(_cfg(anchor, tmp_path / "no_config", dataset=()), progress=False)
     bc_run = tmp_path / "bc_run"
     (bc_run / "best").mkdir(parents=True)
     for f in policy.iterdir():
         (bc_run / "best" / f.name).write_bytes(f.read_bytes())
-    (bc_run / "train_config.json").write_text(json.dumps({"dataset": str(views)}))
-    run = self_imitate(_cfg(anchor, tmp_path / "run", policy=str(bc_run / "best"), dataset="",
+    second = tmp_path / "second_views"  # a run trained on several datasets anchors on all
+    shutil.copytree(views, second)
+    (bc_run / "train_config.json").write_text(json.dumps(
+        {"dataset": str(views), "more_datasets": [str(second)]}))
+    run = self_imitate(_cfg(anchor, tmp_path / "run", policy=str(bc_run / "best"), dataset=(),
                             episodes=1, steps=2), progress=False)
     assert [h["round"] for h in _history(run)] == [0, 1]
+    saved = json.loads((run / "self_imitation_config.json").read_text())
+    assert saved["anchor_datasets"] == [str(views), str(second)]
 
 
 def test_cli_errors_are_one_line(anchor, tmp_path, capsys):
