@@ -5,7 +5,7 @@ rolls the executor out in ``num_envs`` processes over random colour pairs and ob
 (the fine-tuning environments of :mod:`rl_env`; uniformly, or with ``cell_sampling=failure``
 where it has failed most), its velocities perturbed by Gaussian noise
 and its grip drawn from its own probability; keeps the episodes that succeeded; and
-behaviour-clones the *whole* network (encoder included) on the BC dataset plus every success
+behaviour-clones the *whole* network (encoder included) on the BC datasets plus every success
 kept so far. With the episode's success as its return, reward-weighted regression's M-step
 (Peters & Schaal, 2007) is exactly maximum likelihood on the successful samples; the BC
 frames stay in the data as the anchor that keeps the policy near what it learnt. After each
