@@ -23,7 +23,6 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from de_distill.datasets.features import camera_key
 from de_distill.datasets.staging import write_npz
 from de_distill.dispatcher.programs import check_program
 from de_distill.distill.batches import frame_batch
@@ -168,7 +167,7 @@ def self_imitate(cfg: SelfImitationConfig, progress: bool = True) -> Path:
     data = open_training_data(
         anchors, "monolithic" if policy.config.representation == "rgb" else "executor")
     cameras = policy.config.cameras
-    missing = [c for c in cameras if camera_key(c) not in data.datasets[0].meta.features]
+    missing = [c for c in cameras if c not in data.cameras]
     if missing:
         raise ValueError(f"the BC dataset has no {', '.join(missing)} views the policy needs; "
                          "pass the datasets it was trained on as --dataset")
