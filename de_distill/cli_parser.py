@@ -206,6 +206,13 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
+    def _get_values(self, action: argparse.Action, arg_strings: list[str]):
+        # Python 3.12.1's argparse drops a '--' value before converting it, so `--steps=--`
+        # set steps to [] unchecked: refuse it like any other bad value.
+        if action.option_strings and action.nargs is None and arg_strings == ["--"]:
+            self.error(f"argument {'/'.join(action.option_strings)}: '--' is not a value")
+        return super()._get_values(action, arg_strings)
+
 
 class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
     """Each option's default after its help, lists as written on the command line."""

@@ -147,3 +147,10 @@ def test_malformed_flag_values_exit_2_in_one_line(inputs, command, flag, values,
         assert flag in lines[0] or flag in ("--teacher", "--policy"), err
         assert "Traceback" not in err
         assert not out.exists(), f"{argv} left {out} behind"
+
+
+@pytest.mark.parametrize("argv", [["train", "--dataset", "d", "--out", "o", "--steps=--"],
+                                  ["finetune", "--policy", "p", "--out", "o", "--round-steps=--"]])
+def test_a_double_dash_value_is_refused_not_dropped(argv):
+    code, err = _run(argv)  # Python 3.12.1's argparse would set the flag to [] unchecked
+    assert code == 2 and err.count("\n") == 1 and f"{argv[-1][:-3]}: '--' is not a value" in err
