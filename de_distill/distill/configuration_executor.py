@@ -47,8 +47,8 @@ class ExecutorConfig(PreTrainedConfig):
     sampled. Checkpoints saved before this field existed load with this default."""
     train_shift: int = 3
     """Random-shift augmentation in training: ``forward()`` in train mode moves each sample's
-    views by up to this many pixels (zero fill), whichever trainer calls it (``de-distill
-    train --shift`` sets it)."""
+    views by up to this many pixels (zero fill), whichever trainer calls it
+    (``TrainConfig.shift`` and ``SelfImitationConfig.shift`` set it)."""
     optimizer_lr: float = 1e-3
     """AdamW learning rate (LeRobot optimizer preset)."""
     optimizer_weight_decay: float = 1e-4
