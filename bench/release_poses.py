@@ -8,9 +8,12 @@ bottom object (the gripper stops holding the top while the top touches the botto
 records how far the top's centre of mass is from the bottom's, horizontally (mm; a sheared
 bottom's top face is not over its centre: compare with the expert's), how far the top has
 tilted since the episode began (degrees) and how fast it moves (mm/s), its tilt when it was
-first lifted 2 cm in the gripper (does it turn in the fingers, or while placed?); then
-whether the episode succeeded. Medians are given for the successes and the failures apart: is a lost
-stack one let go off-centre, tilted, or moving? Prints one JSON object and a one-line summary.
+first lifted 2 cm in the gripper (does it turn in the fingers, or while placed?) and how far
+the wrist was turned off the expert's grasp axis (``plan_grasp``: the narrowest horizontal
+section) when the gripper first closed; then whether the episode succeeded. Medians are
+given for the successes and the failures apart: is a lost stack one let go off-centre,
+tilted, or moving, or one grasped across a wide section? Prints one JSON object and a
+one-line summary.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from de_distill.sim.seeds import EVAL_SEED
 from de_distill.sim.tasks import StackTask
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import act_checked
+from de_distill.teachers.scripted import ExpertConfig, plan_grasp
 
 LIFTED = 0.02
 """Height (m) the held top's centre of mass must rise above its start to count as lifted."""
@@ -42,6 +46,15 @@ def _tilt(scene: Scene, name: str, up_at_start: np.ndarray) -> float:
     """Degrees the prop has turned away from how it stood at the start."""
     cos = np.clip(_up(scene, name) @ up_at_start, -1.0, 1.0)
     return round(float(np.degrees(np.arccos(cos))), 1)
+
+
+def grasp_yaw_error(scene: Scene, name: str) -> float:
+    """Degrees between the wrist's closing direction and the prop's nearest grasp axis (the
+    two fingers are alike: 0-90)."""
+    plan = plan_grasp(scene.object_vertices(name), scene.object_com(name), scene.tcp_yaw(),
+                      ExpertConfig())
+    error = np.degrees(plan.yaw - scene.tcp_yaw()) % 180.0
+    return round(float(min(error, 180.0 - error)), 1)
 
 
 def release_pose(scene: Scene, task: StackTask, up_at_start: np.ndarray) -> dict:
@@ -59,10 +72,14 @@ def episode(env: RGBStackingEnv, policy, task: StackTask, seed: int) -> dict:
     policy.reset(task)
     scene = env.scene
     up_at_start, held, release, lifted_tilt = _up(scene, task.top), False, None, None
+    closed_yaw_error = None
     start_height = scene.object_com(task.top)[2]
     bottom = {scene.object_geom[task.bottom]}
     for step in range(env.config.max_steps):
-        obs, _, terminated, truncated, info = env.step(act_checked(policy, obs, step))
+        action = act_checked(policy, obs, step)
+        if closed_yaw_error is None and action[4] > 0:
+            closed_yaw_error = grasp_yaw_error(scene, task.top)
+        obs, _, terminated, truncated, info = env.step(action)
         holding = scene.grasped_object() == task.top
         if (lifted_tilt is None and holding
                 and scene.object_com(task.top)[2] > start_height + LIFTED):
@@ -73,7 +90,8 @@ def episode(env: RGBStackingEnv, policy, task: StackTask, seed: int) -> dict:
         held = holding
         if terminated or truncated:
             break
-    return {"success": bool(info["success"]), "release": release, "lifted_tilt_deg": lifted_tilt}
+    return {"success": bool(info["success"]), "release": release, "lifted_tilt_deg": lifted_tilt,
+            "grasp_yaw_error_deg": closed_yaw_error}
 
 
 def _median(values: list) -> float | None:
@@ -96,7 +114,8 @@ def run(policy_spec: str, task: StackTask, object_set: str, episodes: int, steps
         cell[outcome] = {"releases": sum(r["release"] is not None for r in group)} | {
             key: _median([r["release"][key] for r in group if r["release"]])
             for key in ("offset_mm", "tilt_deg", "speed_mm_s")} | {
-            "lifted_tilt_deg": _median([r["lifted_tilt_deg"] for r in group])}
+            "lifted_tilt_deg": _median([r["lifted_tilt_deg"] for r in group]),
+            "grasp_yaw_error_deg": _median([r["grasp_yaw_error_deg"] for r in group])}
     return cell
 
 
@@ -114,7 +133,10 @@ def main() -> None:
     parts = [f"{c['policy']} {c['set']}: {c['successes']}/{c['episodes']}, offset held "
              f"{c['held']['offset_mm']} / lost {c['lost']['offset_mm']} mm, tilt "
              f"{c['held']['tilt_deg']} / {c['lost']['tilt_deg']} deg (lifted "
-             f"{c['held']['lifted_tilt_deg']} / {c['lost']['lifted_tilt_deg']})" for c in cells]
+             f"{c['held']['lifted_tilt_deg']} / {c['lost']['lifted_tilt_deg']}; wrist off the "
+             f"grasp axis {c['held']['grasp_yaw_error_deg']} / "
+             f"{c['lost']['grasp_yaw_error_deg']} deg)"
+             for c in cells]
     print("summary: " + "; ".join(parts))
 
 

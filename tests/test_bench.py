@@ -102,4 +102,5 @@ def test_release_poses_records_the_step_the_gripper_lets_go_over_the_bottom(monk
             assert holding[release["step"] - 1] and not holding[release["step"]]
             assert release["offset_mm"] < 10 and release["tilt_deg"] < 10
             assert 0 <= result["lifted_tilt_deg"] < 10  # lifted square, 2 cm up
+            assert 0 <= result["grasp_yaw_error_deg"] < 5  # closed on the grasp axis
     assert successes >= 1  # the expert stacks cubes
