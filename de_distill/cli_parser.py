@@ -404,6 +404,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--embedding-dim", type=_positive, default=None,
                     help="size of each camera's embedding, the views' way into the MLP "
                          "(default 8, or the --init-from checkpoint's)")
+    tr.add_argument("--yaw-bins", type=_positive, default=None, metavar="K",
+                    help="also fit the wrist yaw rate as K classes over [-1, 1] (odd) and turn "
+                         "at the best class's rate (default: regressed only, or the "
+                         "--init-from checkpoint's)")
     tr.add_argument("--seed", type=int, default=0, help="seed of weights and batches")
     tr.add_argument("--mixed-precision", choices=MIXED_PRECISION, default="no",
                     help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX, slower "

@@ -25,6 +25,10 @@ class ActorCritic(nn.Module):
     def __init__(self, policy: ExecutorPolicy, privileged_dim: int, init_std: float = 0.2,
                  critic_hidden: int = 256) -> None:
         super().__init__()
+        if policy.config.yaw_bins:
+            raise ValueError(f"PPO's actor is Gaussian around the regressed yaw rate; this "
+                             f"executor turns by {policy.config.yaw_bins} yaw-rate classes: "
+                             f"fine-tune it with --algo self-imitation")
         self.policy = policy
         self.policy.net.stem.requires_grad_(False)
         self.policy.net.blocks.requires_grad_(False)

@@ -114,13 +114,16 @@ class TrainConfig:
     """Start from this checkpoint's weights and normalisation (a ``RUN/best``, or
     ``pretrained`` for the shipped teacher) instead of a fresh network; it must match the
     dataset's cameras, image size and representation, and ``channels`` and ``embedding_dim``
-    where they are given (its weights fix its size)."""
+    and ``yaw_bins`` where they are given (its weights fix its size)."""
     channels: tuple[int, ...] | None = None
     """ResNet block widths; ``None``: the network's default (8, 16, 32), or the
     ``init_from`` checkpoint's."""
     embedding_dim: int | None = None
     """Size of each camera's embedding, the only way the views reach the MLP; ``None``: the
     network's default (8), or the ``init_from`` checkpoint's."""
+    yaw_bins: int | None = None
+    """Wrist-yaw-rate classes the network also fits and acts with (``ExecutorConfig.yaw_bins``);
+    ``None``: none (the yaw rate regressed), or the ``init_from`` checkpoint's."""
     cache: str = "auto"
     """Where decoded frames live while training: ``memory``, ``disk`` (``RUN/frame_cache``,
     read batch by batch; removed when the run finishes) or ``auto`` (memory when they take at
@@ -131,7 +134,8 @@ class TrainConfig:
 
 def _initial_policy(path: Path, expected: ExecutorConfig, size: dict) -> ExecutorPolicy:
     """The checkpoint at ``path`` to start from; refused unless it sees what the data holds
-    and has the network ``size`` asks for (the given ``channels`` / ``embedding_dim``)."""
+    and has the network ``size`` asks for (the given ``channels`` / ``embedding_dim`` /
+    ``yaw_bins``)."""
     try:
         policy = load_policy(path)
     except ValueError as err:
@@ -197,7 +201,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     config_cls, policy_cls = ARCHITECTURES[cfg.arch]
     cameras = data.cameras
     size = {k: v for k, v in (("channels", cfg.channels and tuple(cfg.channels)),
-                              ("embedding_dim", cfg.embedding_dim)) if v is not None}
+                              ("embedding_dim", cfg.embedding_dim),
+                              ("yaw_bins", cfg.yaw_bins)) if v is not None}
     policy_cfg = config_cls(cameras=cameras, image_size=data.image_size, optimizer_lr=cfg.lr,
                             train_shift=cfg.shift, **size, **settings)
     torch.manual_seed(cfg.seed)
@@ -208,7 +213,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         policy = policy_cls(policy_cfg, dataset_stats=data.stats)
     # the run records the size it built (a default or the checkpoint's), as resume compares it
     cfg = replace(cfg, channels=tuple(policy.config.channels),
-                  embedding_dim=policy.config.embedding_dim)
+                  embedding_dim=policy.config.embedding_dim, yaw_bins=policy.config.yaw_bins)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total_steps = cfg.steps + cfg.dagger_rounds * cfg.dagger_steps
 

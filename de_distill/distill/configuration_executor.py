@@ -30,6 +30,10 @@ class ExecutorConfig(PreTrainedConfig):
     """Embedding size per camera."""
     hidden_dim: int = 256
     """Width of the three-layer MLP."""
+    yaw_bins: int = 0
+    """Wrist-yaw-rate classes over [-1, 1] (odd: one is 0); the policy turns at the
+    best-scoring class's rate instead of the regressed one. 0: the yaw rate is regressed
+    only. Checkpoints saved before this field existed load with this default."""
     representation: str = "mask+edge"
     """Dispatcher representation the executor was trained on (``rgb``: no dispatcher)."""
     backend: str = "sim"
@@ -65,6 +69,9 @@ class ExecutorConfig(PreTrainedConfig):
         self.channels = tuple(self.channels)
         if len(self.channels) != 3:
             raise ValueError("the executor's ResNet has three blocks: give three channels")
+        if self.yaw_bins and (self.yaw_bins < 3 or self.yaw_bins % 2 == 0):
+            raise ValueError(f"yaw_bins must be 0 or odd and at least 3 (one class is a yaw "
+                             f"rate of 0), got {self.yaw_bins}")
         if self.image_size % 16:
             raise ValueError(f"image_size must be a multiple of 16, got {self.image_size}")
         if not self.input_features:

@@ -11,8 +11,21 @@ from de_distill.distill.configuration_executor import ExecutorConfig
 from de_distill.distill.trunk import StudentNet
 
 
+def two_hot(target: torch.Tensor, bins: int) -> torch.Tensor:
+    """Soft labels (B, bins) for values in [-1, 1] over evenly spaced bin centres: the two
+    nearest centres share the weight, so the labels' mean is the value itself."""
+    position = (target.clamp(-1, 1) + 1) / 2 * (bins - 1)
+    low = position.floor().long().clamp(max=bins - 2)
+    high_weight = (position - low).unsqueeze(1)
+    labels = torch.zeros(target.shape[0], bins, device=target.device)
+    labels.scatter_(1, low.unsqueeze(1), 1 - high_weight)
+    labels.scatter_add_(1, low.unsqueeze(1) + 1, high_weight)
+    return labels
+
+
 class ExecutorPolicy(PreTrainedPolicy):
-    """Behaviour-cloned executor: tanh velocities (MSE) and an open/close grip (BCE).
+    """Behaviour-cloned executor: tanh velocities (MSE), an open/close grip (BCE) and, with
+    ``yaw_bins``, the wrist yaw rate as a class too (cross-entropy on two-hot labels).
 
     Batches follow LeRobot's convention: ``observation.images.<camera>`` float (B, 3, H, W) in
     [0, 1] (uint8 is accepted too), ``observation.state`` (B, S), ``action`` (B, 5).
@@ -31,7 +44,8 @@ class ExecutorPolicy(PreTrainedPolicy):
             adopt_views(config, dataset_meta.root)
         super().__init__(config)
         self.net = StudentNet(len(config.cameras), config.image_size, config.state_dim,
-                              config.channels, config.embedding_dim, config.hidden_dim)
+                              config.channels, config.embedding_dim, config.hidden_dim,
+                              config.yaw_bins)
         self.register_buffer("state_mean", torch.zeros(config.state_dim))
         self.register_buffer("state_std", torch.ones(config.state_dim))
         self._grip_generator = torch.Generator().manual_seed(0)
@@ -72,11 +86,16 @@ class ExecutorPolicy(PreTrainedPolicy):
         images, state = self._inputs(batch)
         if self.training:
             images = random_shift(images, self.config.train_shift, self._shift_generator)
-        velocity, grip_logit = self.net(images, state)
+        velocity, grip_logit, yaw_logits = self.net.heads(images, state)
         action = batch["action"].float()
         mse = F.mse_loss(velocity, action[:, :4])
         bce = F.binary_cross_entropy_with_logits(grip_logit, (action[:, 4] > 0).float())
-        return mse + 0.1 * bce, {"mse": mse.item(), "grip_bce": bce.item()}
+        loss, parts = mse + 0.1 * bce, {"mse": mse.item(), "grip_bce": bce.item()}
+        if self.config.yaw_bins:
+            labels = two_hot(action[:, 3], self.config.yaw_bins)
+            yaw_ce = -(labels * F.log_softmax(yaw_logits, dim=1)).sum(1).mean()
+            loss, parts["yaw_ce"] = loss + 0.1 * yaw_ce, yaw_ce.item()
+        return loss, parts
 
     @torch.no_grad()
     def select_action(self, batch: dict, **kwargs) -> torch.Tensor:

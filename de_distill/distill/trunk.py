@@ -26,14 +26,25 @@ class _ResBlock(nn.Module):
         return torch.relu(self.down(x + y))
 
 
+def yaw_bin_centres(bins: int) -> torch.Tensor:
+    """Centres of ``bins`` evenly spaced wrist-yaw-rate bins over [-1, 1], ends included."""
+    return torch.linspace(-1.0, 1.0, bins)
+
+
 class StudentNet(nn.Module):
     """Images (B, cameras, 3, H, W) (uint8, or float in [0, 1]) and state (B, S) -> (B, 4)
-    velocities in [-1, 1] and (B,) grip logits."""
+    velocities in [-1, 1] and (B,) grip logits.
+
+    With ``yaw_bins`` > 0 the MLP also scores that many wrist-yaw-rate bins, and the yaw rate
+    it acts with is the best-scoring bin's centre: a regressed yaw rate averages a turn the
+    views leave uncertain down to a slow one, a classified one commits to a direction.
+    """
 
     def __init__(self, cameras: int, image_size: int, state_dim: int, channels: tuple[int, ...],
-                 embedding_dim: int, hidden_dim: int) -> None:
+                 embedding_dim: int, hidden_dim: int, yaw_bins: int = 0) -> None:
         super().__init__()
         self.cameras = cameras
+        self.yaw_bins = yaw_bins
         self.channels_last = True
         """Run the convolutions on NHWC activations: the same numbers, ~1.8x faster forward
         and backward on CPU at these small widths (bench/train_speed.py compares)."""
@@ -48,8 +59,9 @@ class StudentNet(nn.Module):
         self.mlp = nn.Sequential(
             nn.Linear(embedding_dim * cameras + state_dim, hidden_dim), nn.ReLU(inplace=True),
             nn.Linear(hidden_dim, hidden_dim), nn.ReLU(inplace=True),
-            nn.Linear(hidden_dim, 5),
+            nn.Linear(hidden_dim, 5 + yaw_bins),
         )
+        self.register_buffer("yaw_centres", yaw_bin_centres(yaw_bins), persistent=False)
 
     def embed(self, images: torch.Tensor) -> torch.Tensor:
         """Per-camera embeddings concatenated: (B, cameras * embedding_dim) from images
@@ -63,7 +75,19 @@ class StudentNet(nn.Module):
         x = self.blocks(torch.relu(self.stem(x)))
         return self.project(x.flatten(1)).reshape(b, -1)
 
+    def heads(self, images: torch.Tensor, state: torch.Tensor
+              ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """What training fits: regressed velocities (B, 4) in [-1, 1], grip logits (B,) and
+        yaw-rate bin scores (B, yaw_bins), empty without bins."""
+        out = self.mlp(torch.cat([self.embed(images), state], dim=1))
+        return torch.tanh(out[:, :4]), out[:, 4], out[:, 5:]
+
     def forward(self, images: torch.Tensor,
                 state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        out = self.mlp(torch.cat([self.embed(images), state], dim=1))
-        return torch.tanh(out[:, :4]), out[:, 4]
+        """What the policy acts with: velocities (B, 4), the yaw rate the best bin's centre
+        where there are bins, and grip logits (B,)."""
+        velocity, grip_logit, yaw_logits = self.heads(images, state)
+        if self.yaw_bins:
+            yaw_rate = self.yaw_centres[yaw_logits.argmax(1)]
+            velocity = torch.cat([velocity[:, :3], yaw_rate[:, None]], dim=1)
+        return velocity, grip_logit

@@ -195,12 +195,14 @@ def test_network_size_flags_build_and_save_that_network(views, tmp_path):
     run = tmp_path / "sized"
     assert main(["train", "--dataset", str(views), "--out", str(run), "--steps", "1",
                  "--batch-size", "8", "--eval-every", "0", "--no-final-eval",
-                 "--channels", "4", "8", "12", "--embedding-dim", "16"]) == 0
+                 "--channels", "4", "8", "12", "--embedding-dim", "16", "--yaw-bins", "5"]) == 0
     policy = load_policy(run / "last")
     assert policy.config.channels == (4, 8, 12) and policy.config.embedding_dim == 16
     net = policy.net
     assert net.project.out_features == 16 and net.blocks[-1].down.out_channels == 12
     assert net.mlp[0].in_features == 16 * len(policy.config.cameras) + policy.config.state_dim
+    assert policy.config.yaw_bins == 5 and net.mlp[-1].out_features == 5 + 5
+    assert json.loads((run / "train_config.json").read_text())["yaw_bins"] == 5
 
 
 def test_init_from_keeps_the_checkpoints_size_and_refuses_another(views, tmp_path, capsys):

@@ -3,7 +3,9 @@ import pytest
 import torch
 
 from de_distill.distill import ExecutorConfig, ExecutorPolicy, MonolithicConfig, MonolithicPolicy
+from de_distill.distill.modeling_executor import two_hot
 from de_distill.distill.policy_teacher import StudentTeacher, load_policy
+from de_distill.distill.trunk import yaw_bin_centres
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import run_episode
@@ -168,3 +170,47 @@ def test_an_executor_of_larger_views_sees_them_rendered_from_the_physics():
     colour.bind(env)
     with pytest.raises(ValueError, match="reads 128x128 views.*image_size=128"):
         colour.reset(env.task)
+
+
+def test_two_hot_labels_sum_to_one_and_average_to_the_value():
+    values = torch.tensor([-1.0, -0.55, 0.0, 0.3, 1.0])
+    labels = two_hot(values, 5)
+    torch.testing.assert_close(labels.sum(1), torch.ones(5))
+    torch.testing.assert_close(labels @ yaw_bin_centres(5), values)
+    assert labels[0, 0] == 1 and labels[-1, -1] == 1 and (labels > 0).sum(1).max() <= 2
+
+
+def test_yaw_bins_commit_to_a_turn_the_regression_averages_away():
+    """Identical inputs, half labelled 'turn left at full rate' and half 'turn right': the
+    regressed yaw rate settles near 0 (their mean); the classified one turns at full rate."""
+    torch.manual_seed(0)
+    batch = _batch(8, size=16)
+    batch |= {key: value[:1].expand_as(value).clone() for key, value in batch.items()
+              if key != "action"}
+    batch["action"][:, 3] = torch.tensor([1.0, -1.0] * 4)
+    turns = {}
+    for bins in (0, 5):
+        policy = ExecutorPolicy(ExecutorConfig(yaw_bins=bins, train_shift=0, image_size=16,
+                                               channels=(4, 4, 4), hidden_dim=32))
+        optimizer = torch.optim.Adam(policy.parameters(), lr=3e-3)
+        for _ in range(100):
+            loss, parts = policy.forward(batch)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+        assert ("yaw_ce" in parts) == bool(bins)
+        turns[bins] = abs(float(policy.eval().select_action(batch)[0, 3]))
+    assert turns[0] < 0.2 and turns[5] == 1.0
+
+
+def test_yaw_bins_travel_with_the_checkpoint_and_are_checked(tmp_path):
+    policy = ExecutorPolicy(ExecutorConfig(yaw_bins=7))
+    assert policy.net.mlp[-1].out_features == 5 + 7
+    policy.save_pretrained(tmp_path / "ckpt")
+    again = load_policy(tmp_path / "ckpt")
+    assert again.config.yaw_bins == 7
+    batch = _batch()
+    torch.testing.assert_close(policy.select_action(batch), again.select_action(batch))
+    assert set(again.select_action(batch)[:, 3].tolist()) <= set(yaw_bin_centres(7).tolist())
+    with pytest.raises(ValueError, match="yaw_bins must be 0 or odd"):
+        ExecutorConfig(yaw_bins=4)

@@ -54,6 +54,11 @@ def test_clipped_surrogate_and_absorbing_success_hand_computed():
     torch.testing.assert_close(rewards, torch.tensor([0.5, 0.9 + 9.0]))
 
 
+def test_an_executor_with_yaw_bins_is_refused_by_the_gaussian_actor():
+    with pytest.raises(ValueError, match="self-imitation"):
+        ActorCritic(ExecutorPolicy(ExecutorConfig(yaw_bins=5)), len(PRIVILEGED_NAMES))
+
+
 def test_actor_log_prob_and_bc_penalty():
     torch.manual_seed(1)
     ac = ActorCritic(ExecutorPolicy(ExecutorConfig()), len(PRIVILEGED_NAMES), init_std=0.5)
