@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import cv2
+import numpy as np
 import pytest
 
 BENCH = Path(__file__).resolve().parent.parent / "bench"
@@ -104,3 +105,35 @@ def test_release_poses_records_the_step_the_gripper_lets_go_over_the_bottom(monk
             assert 0 <= result["lifted_tilt_deg"] < 10  # lifted square, 2 cm up
             assert 0 <= result["grasp_yaw_error_deg"] < 5  # closed on the grasp axis
     assert successes >= 1  # the expert stacks cubes
+
+
+def test_velocity_fit_shows_a_policy_turning_at_half_the_experts_rate(monkeypatch):
+    monkeypatch.syspath_prepend(str(BENCH))
+    from yaw_fit import velocity_fit
+
+    recorded = np.zeros((4, 4))
+    recorded[:, 3] = [1.0, -1.0, 0.2, 0.0]
+    predicted = recorded.copy()
+    predicted[:, 3] = [0.5, 0.5, 0.2, 0.0]  # half the rate, once the wrong way
+    fit = velocity_fit(predicted, recorded, fast=0.5)
+    assert fit["fast_turn_frames"] == 2
+    assert fit["fast_turn_mean_abs_wz"] == 0.5 and fit["fast_turn_expert_mean_abs_wz"] == 1.0
+    assert fit["fast_turn_same_sign"] == 0.5
+    assert fit["squared_error"] == {"vx": 0.0, "vy": 0.0, "vz": 0.0, "wz": (0.25 + 2.25) / 4}
+
+
+def test_yaw_fit_runs_checkpoints_on_every_recorded_frame(monkeypatch, capsys, views, tmp_path):
+    from de_distill.datasets.reading import open_dataset
+    from de_distill.distill import ExecutorConfig, ExecutorPolicy
+
+    meta = open_dataset(views).meta
+    for name, bins in (("regressed", 0), ("binned", 5)):
+        ExecutorPolicy(ExecutorConfig(yaw_bins=bins)).save_pretrained(tmp_path / name)
+    _run(monkeypatch, BENCH / "yaw_fit.py", "--dataset", str(views), "--episodes", "2",
+         "--checkpoint", str(tmp_path / "regressed"), "--checkpoint", str(tmp_path / "binned"))
+    result = _result(capsys)
+    assert result["episodes"] == 2
+    assert result["frames"] == sum(meta.episodes["length"][:2])
+    assert set(result["policies"]) == {str(tmp_path / "regressed"), str(tmp_path / "binned")}
+    for fit in result["policies"].values():
+        assert all(0 <= e <= 4 for e in fit["squared_error"].values())
