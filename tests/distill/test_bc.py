@@ -191,7 +191,7 @@ def test_dagger_stacked_starts_every_second_episode_at_the_switch_point(views, t
     assert not (tmp_path / "bad").exists()
 
 
-def test_network_size_flags_build_and_save_that_network(views, tmp_path):
+def test_network_size_flags_build_and_save_that_network(views, tmp_path, capsys):
     run = tmp_path / "sized"
     assert main(["train", "--dataset", str(views), "--out", str(run), "--steps", "1",
                  "--batch-size", "8", "--eval-every", "0", "--no-final-eval",
@@ -203,6 +203,10 @@ def test_network_size_flags_build_and_save_that_network(views, tmp_path):
     assert net.mlp[0].in_features == 16 * len(policy.config.cameras) + policy.config.state_dim
     assert policy.config.yaw_bins == 5 and net.mlp[-1].out_features == 5 + 5
     assert json.loads((run / "train_config.json").read_text())["yaw_bins"] == 5
+    assert main(["train", "--dataset", str(views), "--out", str(tmp_path / "even"),
+                 "--yaw-bins", "4"]) == 2
+    assert "yaw_bins must be 0 or odd" in capsys.readouterr().err
+    assert not (tmp_path / "even").exists()
 
 
 def test_init_from_keeps_the_checkpoints_size_and_refuses_another(views, tmp_path, capsys):
