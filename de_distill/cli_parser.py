@@ -253,7 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev = add_command("eval", help="success of policies over object sets and colour pairs")
     ev.add_argument("--policy", action="append", default=None,
                     help="teacher spec (repeatable): scripted, pretrained, checkpoint:PATH, "
-                         "lerobot:PATH, plugin:MODULE:FACTORY")
+                         "ensemble:PATH,PATH (their mean action), lerobot:PATH, "
+                         "plugin:MODULE:FACTORY")
     _add_sweep_flags(ev, "cubes", "all", 10)
     ev.add_argument("--condition", choices=CONDITIONS, default="none",
                     help="scene variation of the robustness study")
@@ -300,7 +301,8 @@ def build_parser() -> argparse.ArgumentParser:
     ho = add_command("handovers", help="record where an executor's program calls hand over "
                                        "(starts for collect --starts)")
     ho.add_argument("--policy", required=True,
-                    help="the executor: checkpoint:PATH, lerobot:PATH, scripted, ...")
+                    help="the executor: checkpoint:PATH, ensemble:PATH,PATH, lerobot:PATH, "
+                         "scripted, ...")
     ho.add_argument("--program", choices=tuple(PROGRAMS), default="triple-stack",
                     help="program to run")
     ho.add_argument("--sets", type=_sets, default=_sets("cubes"), help=SETS_HELP)

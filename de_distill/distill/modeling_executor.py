@@ -23,6 +23,17 @@ def two_hot(target: torch.Tensor, bins: int) -> torch.Tensor:
     return labels
 
 
+def with_grip(velocity: torch.Tensor, close_probability: torch.Tensor,
+              generator: torch.Generator | None) -> torch.Tensor:
+    """The action (B, 5): velocities and a grip of +1 (close) or -1 (open), drawn from the
+    probability with ``generator``, or closed where it exceeds one half without one."""
+    if generator is None:
+        close = close_probability > 0.5
+    else:
+        close = torch.rand(close_probability.shape, generator=generator) < close_probability
+    return torch.cat([velocity, torch.where(close, 1.0, -1.0).unsqueeze(1)], dim=1)
+
+
 class ExecutorPolicy(PreTrainedPolicy):
     """Behaviour-cloned executor: tanh velocities (MSE), an open/close grip (BCE) and, with
     ``yaw_bins``, the wrist yaw rate as a class too (cross-entropy on two-hot labels).
@@ -98,15 +109,17 @@ class ExecutorPolicy(PreTrainedPolicy):
         return loss, parts
 
     @torch.no_grad()
-    def select_action(self, batch: dict, **kwargs) -> torch.Tensor:
+    def predict(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """What the policy would do before the grip is decided: velocities (B, 4) and the
+        probability (B,) that the gripper should close."""
         velocity, grip_logit = self.net(*self._inputs(batch))
-        if self.config.grip_sampling:
-            draw = torch.rand(grip_logit.shape, generator=self._grip_generator)
-            close = draw < torch.sigmoid(grip_logit)
-        else:
-            close = grip_logit > 0
-        grip = torch.where(close, 1.0, -1.0).unsqueeze(1)
-        return torch.cat([velocity, grip], dim=1)
+        return velocity, torch.sigmoid(grip_logit)
+
+    @torch.no_grad()
+    def select_action(self, batch: dict, **kwargs) -> torch.Tensor:
+        velocity, close_probability = self.predict(batch)
+        return with_grip(velocity, close_probability,
+                         self._grip_generator if self.config.grip_sampling else None)
 
     def predict_action_chunk(self, batch: dict, **kwargs) -> torch.Tensor:
         return self.select_action(batch).unsqueeze(1)

@@ -8,6 +8,7 @@ import numpy as np
 import torch
 
 from de_distill.dispatcher import Dispatcher, make_segmenter, scene_dispatcher
+from de_distill.distill.ensemble import ExecutorEnsemble
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.scene import Scene
@@ -26,10 +27,11 @@ class StudentTeacher(Teacher):
     monolithic policies see raw RGB and ignore the task.
     """
 
-    def __init__(self, policy: ExecutorPolicy, backend: str | None = None) -> None:
+    def __init__(self, policy: ExecutorPolicy | ExecutorEnsemble,
+                 backend: str | None = None) -> None:
         self.policy = policy.eval()
         cfg = policy.config
-        self.name = cfg.type
+        self.name = policy.name
         self.trained_task = parse_task(cfg.trained_task)
         self.backend = backend or cfg.backend
         self.uses_dispatcher = cfg.representation != "rgb"
@@ -120,6 +122,13 @@ def load_checkpoint(target: str, **kwargs) -> StudentTeacher:
     """``checkpoint:PATH[#backend]`` teacher."""
     path, _, backend = target.partition("#")
     return StudentTeacher(load_policy(path), backend or None)
+
+
+def load_ensemble(target: str, **kwargs) -> StudentTeacher:
+    """``ensemble:PATH,PATH[,...][#backend]`` teacher: the checkpoints acting as one."""
+    paths, _, backend = target.partition("#")
+    members = [load_policy(path) for path in paths.split(",") if path]
+    return StudentTeacher(ExecutorEnsemble(members), backend or None)
 
 
 def pretrained_teacher() -> StudentTeacher:

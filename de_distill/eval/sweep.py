@@ -152,8 +152,10 @@ def weights_digest(spec: str) -> str:
     A cached cell counts only for the files it was measured with: a checkpoint re-trained or
     fine-tuned in place is evaluated again."""
     kind, prefixed, target = spec.partition(":")
-    if kind == "skills":  # one executor per skill: the digest of all of them
-        parts = [weights_digest(part) for part in parse_skills(target).values()]
+    if kind in ("skills", "ensemble"):  # several executors: the digest of all of them
+        members = (parse_skills(target).values() if kind == "skills" else
+                   [f"checkpoint:{path}" for path in target.partition("#")[0].split(",")])
+        parts = [weights_digest(member) for member in members]
         if not any(parts):
             return ""
         return hashlib.sha256("".join(parts).encode()).hexdigest()[:16]

@@ -52,8 +52,10 @@ def register_teacher(name: str) -> Callable[[Callable[..., Teacher]], Callable[.
 
 
 BUILT_IN_TEACHERS = {"pretrained": "de_distill.distill.policy_teacher:pretrained_teacher"}
-BUILT_IN_LOADERS = {"checkpoint": "de_distill.distill.policy_teacher:load_checkpoint"}
-"""This package's own policy teachers (``pretrained``) and loaders (``checkpoint:PATH``) as
+BUILT_IN_LOADERS = {"checkpoint": "de_distill.distill.policy_teacher:load_checkpoint",
+                    "ensemble": "de_distill.distill.policy_teacher:load_ensemble"}
+"""This package's own policy teachers (``pretrained``) and loaders (``checkpoint:PATH``,
+``ensemble:PATH,PATH``) as
 ``MODULE:FACTORY``, imported when named: they live with the students, which this module must
 not import."""
 
@@ -111,7 +113,8 @@ def make_teacher(spec: str, **kwargs: Any) -> Teacher:
         names = sorted({*TEACHERS, *BUILT_IN_TEACHERS,
                         *(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))})
         raise ValueError(f"unknown teacher {spec!r}; choose from {', '.join(names)}, "
-                         "lerobot:PATH, checkpoint:PATH, plugin:MODULE:FACTORY, "
+                         "lerobot:PATH, checkpoint:PATH, ensemble:PATH,PATH, "
+                         "plugin:MODULE:FACTORY, "
                          "skills:SKILL=SPEC,...")
     return factory(**kwargs)
 

@@ -213,3 +213,13 @@ def test_weights_digest_follows_the_config_as_loaded_not_its_bytes(tmp_path):
     assert weights_digest(spec) == explicit  # an older file: the field takes its default
     config_file.write_text(json.dumps(config | {"grip_sampling": False}))
     assert weights_digest(spec) != explicit  # same weights, different behaviour
+
+
+def test_an_ensembles_digest_follows_every_member(tmp_path):
+    for name in ("a", "b"):
+        ExecutorPolicy(ExecutorConfig()).save_pretrained(tmp_path / name)
+    spec = f"ensemble:{tmp_path / 'a'},{tmp_path / 'b'}"
+    before = weights_digest(spec)
+    assert before not in ("", weights_digest(f"checkpoint:{tmp_path / 'a'}"))
+    ExecutorPolicy(ExecutorConfig()).save_pretrained(tmp_path / "b")  # b trained again
+    assert weights_digest(spec) != before

@@ -1,0 +1,60 @@
+"""Several trained executors acting as one (``ensemble:PATH,PATH,...``)."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from de_distill.distill.modeling_executor import ExecutorPolicy, with_grip
+
+SHARED_SETTINGS = ("representation", "edge_method", "cameras", "image_size", "state_dim",
+                   "backend")
+"""What every member must read alike: the views are rendered once for all of them."""
+
+
+def _comparable(value):
+    """Lists and tuples alike (a config read from JSON holds lists where a new one has tuples)."""
+    return tuple(value) if isinstance(value, list | tuple) else value
+
+
+class ExecutorEnsemble(nn.Module):
+    """Executors trained alike (other seeds, other data) acting together: the mean of their
+    velocities and of their probabilities to close the gripper, the grip drawn (or thresholded)
+    from that mean as one member would. Behaves as one policy towards ``StudentTeacher``."""
+
+    def __init__(self, members: list[ExecutorPolicy]) -> None:
+        super().__init__()
+        if len(members) < 2:
+            raise ValueError(f"an ensemble needs two or more checkpoints, got {len(members)}: "
+                             "give ensemble:PATH,PATH[,...]")
+        first = members[0]
+        for other in members[1:]:
+            if other.name != first.name:
+                raise ValueError(f"an ensemble's members are one kind of policy: {first.name} "
+                                 f"and {other.name} are mixed")
+            for field in SHARED_SETTINGS:
+                a, b = (_comparable(getattr(m.config, field)) for m in (first, other))
+                if a != b:
+                    raise ValueError(f"an ensemble's members must read the same views: {field} "
+                                     f"is {a!r} in the first and {b!r} in another")
+        self.members = nn.ModuleList(members)
+        self.config = first.config
+        self.name = f"{first.name}_ensemble"
+        self._grip_generator = torch.Generator().manual_seed(0)
+
+    @torch.no_grad()
+    def predict(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """The members' mean velocities (B, 4) and mean close probability (B,)."""
+        velocities, probabilities = zip(*(member.predict(batch) for member in self.members),
+                                        strict=True)
+        return torch.stack(velocities).mean(0), torch.stack(probabilities).mean(0)
+
+    @torch.no_grad()
+    def select_action(self, batch: dict, **kwargs) -> torch.Tensor:
+        velocity, close_probability = self.predict(batch)
+        return with_grip(velocity, close_probability,
+                         self._grip_generator if self.config.grip_sampling else None)
+
+    def reset(self) -> None:
+        """Start an episode: re-seed the grip draws."""
+        self._grip_generator.manual_seed(0)
