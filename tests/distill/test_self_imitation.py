@@ -149,6 +149,19 @@ def test_cli_errors_are_one_line(anchor, tmp_path, capsys):
     assert code != 0 and "de-distill checkpoint" in capsys.readouterr().err
 
 
+
+def test_a_policy_reading_a_camera_the_dataset_lacks_is_refused_before_any_rollout(
+        anchor, tmp_path, capsys):
+    views, _ = anchor
+    ExecutorPolicy(ExecutorConfig(cameras=("front_left", "top"))).save_pretrained(
+        tmp_path / "top")
+    code = main(["finetune", "--policy", str(tmp_path / "top"), "--out", str(tmp_path / "run"),
+                 "--dataset", str(views)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "no top views the policy needs" in err[0]
+    assert not (tmp_path / "run" / "last").exists()
+
+
 @pytest.mark.slow
 def test_failure_sampling_rolls_out_where_the_policy_failed(anchor, tmp_path):
     """After a round in which green-on-red always succeeded and blue-on-green never did, the
