@@ -36,14 +36,16 @@ def velocity_fit(predicted: np.ndarray, recorded: np.ndarray, fast: float) -> di
     error = ((predicted - recorded) ** 2).mean(0)
     turning = np.abs(recorded[:, 3]) > fast
     wz, expert_wz = predicted[turning, 3], recorded[turning, 3]
+
+    def mean(values: np.ndarray) -> float | None:  # None where no frame turns fast
+        return round(float(values.mean()), 3) if turning.any() else None
+
     return {
         "squared_error": {c: round(float(e), 4) for c, e in zip(COMPONENTS, error, strict=True)},
         "fast_turn_frames": int(turning.sum()),
-        "fast_turn_mean_abs_wz": round(float(np.abs(wz).mean()), 3) if turning.any() else None,
-        "fast_turn_expert_mean_abs_wz": (round(float(np.abs(expert_wz).mean()), 3)
-                                         if turning.any() else None),
-        "fast_turn_same_sign": (round(float((np.sign(wz) == np.sign(expert_wz)).mean()), 3)
-                                if turning.any() else None),
+        "fast_turn_mean_abs_wz": mean(np.abs(wz)),
+        "fast_turn_expert_mean_abs_wz": mean(np.abs(expert_wz)),
+        "fast_turn_same_sign": mean(np.sign(wz) == np.sign(expert_wz)),
     }
 
 
