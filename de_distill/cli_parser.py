@@ -253,7 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev = add_command("eval", help="success of policies over object sets and colour pairs")
     ev.add_argument("--policy", action="append", default=None,
                     help="teacher spec (repeatable): scripted, pretrained, checkpoint:PATH, "
-                         "ensemble:PATH,PATH (their mean action), lerobot:PATH, "
+                         "ensemble:PATH+PATH (their mean action), lerobot:PATH, "
                          "plugin:MODULE:FACTORY")
     _add_sweep_flags(ev, "cubes", "all", 10)
     ev.add_argument("--condition", choices=CONDITIONS, default="none",
@@ -301,7 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
     ho = add_command("handovers", help="record where an executor's program calls hand over "
                                        "(starts for collect --starts)")
     ho.add_argument("--policy", required=True,
-                    help="the executor: checkpoint:PATH, ensemble:PATH,PATH, lerobot:PATH, "
+                    help="the executor: checkpoint:PATH, ensemble:PATH+PATH, lerobot:PATH, "
                          "scripted, ...")
     ho.add_argument("--program", choices=tuple(PROGRAMS), default="triple-stack",
                     help="program to run")

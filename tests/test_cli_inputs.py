@@ -48,7 +48,8 @@ NOT_TASK = st.one_of(WORDS, st.just("stack red on red"), st.just("stack purple o
 NOT_RAY = WORDS.filter(lambda v: v.strip() not in ("local", "auto"))
 NOT_TEACHER = st.one_of(WORDS.filter(lambda v: v not in ("scripted", "pretrained")),
                         st.just("plugin:nope:make"), st.just("checkpoint:/nonexistent"),
-                        st.just("lerobot:/nonexistent"), st.just("ensemble:/nonexistent,/x"))
+                        st.just("lerobot:/nonexistent"), st.just("ensemble:/nonexistent+/x"),
+                        st.just("ensemble:/x+"))
 
 NOT_POSITIVE_FLOAT = st.one_of(NOT_FLOAT, st.floats(max_value=0).map(str), st.just("nan"),
                                st.just("inf"))

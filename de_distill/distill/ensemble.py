@@ -1,4 +1,4 @@
-"""Several trained executors acting as one (``ensemble:PATH,PATH,...``)."""
+"""Several trained executors acting as one (``ensemble:PATH+PATH+...``)."""
 
 from __future__ import annotations
 
@@ -8,11 +8,24 @@ from torch import nn
 from de_distill.distill.modeling_executor import ExecutorPolicy, with_grip
 
 SHARED_SETTINGS = ("representation", "edge_method", "cameras", "image_size", "state_dim",
-                   "backend")
-"""What every member must read alike: the views are rendered once for all of them."""
+                   "backend", "grip_sampling", "trained_task")
+"""What every member must share: the views are rendered once for all of them, and the grip
+is decided (drawn or thresholded) once from their mean."""
 
 
-def _comparable(value):
+def parse_ensemble(target: str) -> tuple[list[str], str]:
+    """``PATH+PATH[+...][#backend]`` as the member paths and the backend ("" for each
+    member's own). Paths are joined by ``+``, not commas, so that an ensemble can be one
+    executor of a ``skills:SKILL=SPEC,...`` policy."""
+    paths, _, backend = target.partition("#")
+    members = paths.split("+")
+    if len(members) < 2 or not all(members):
+        raise ValueError(f"ensemble:{target}: an ensemble needs two or more checkpoints and no "
+                         "empty path: give ensemble:PATH+PATH[+...]")
+    return members, backend
+
+
+def _comparable(value: object) -> object:
     """Lists and tuples alike (a config read from JSON holds lists where a new one has tuples)."""
     return tuple(value) if isinstance(value, list | tuple) else value
 
@@ -26,7 +39,7 @@ class ExecutorEnsemble(nn.Module):
         super().__init__()
         if len(members) < 2:
             raise ValueError(f"an ensemble needs two or more checkpoints, got {len(members)}: "
-                             "give ensemble:PATH,PATH[,...]")
+                             "give ensemble:PATH+PATH[+...]")
         first = members[0]
         for other in members[1:]:
             if other.name != first.name:
@@ -35,8 +48,8 @@ class ExecutorEnsemble(nn.Module):
             for field in SHARED_SETTINGS:
                 a, b = (_comparable(getattr(m.config, field)) for m in (first, other))
                 if a != b:
-                    raise ValueError(f"an ensemble's members must read the same views: {field} "
-                                     f"is {a!r} in the first and {b!r} in another")
+                    raise ValueError(f"an ensemble's members must agree on {field}: it is "
+                                     f"{a!r} in the first and {b!r} in another")
         self.members = nn.ModuleList(members)
         self.config = first.config
         self.name = f"{first.name}_ensemble"
@@ -51,6 +64,7 @@ class ExecutorEnsemble(nn.Module):
 
     @torch.no_grad()
     def select_action(self, batch: dict, **kwargs) -> torch.Tensor:
+        """The action (B, 5) from the members' means, as ``ExecutorPolicy.select_action``."""
         velocity, close_probability = self.predict(batch)
         return with_grip(velocity, close_probability,
                          self._grip_generator if self.config.grip_sampling else None)

@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from de_distill.dispatcher import Dispatcher, make_segmenter, scene_dispatcher
-from de_distill.distill.ensemble import ExecutorEnsemble
+from de_distill.distill.ensemble import ExecutorEnsemble, parse_ensemble
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.sim.env import RGBStackingEnv
 from de_distill.sim.scene import Scene
@@ -125,10 +125,10 @@ def load_checkpoint(target: str, **kwargs) -> StudentTeacher:
 
 
 def load_ensemble(target: str, **kwargs) -> StudentTeacher:
-    """``ensemble:PATH,PATH[,...][#backend]`` teacher: the checkpoints acting as one."""
-    paths, _, backend = target.partition("#")
-    members = [load_policy(path) for path in paths.split(",") if path]
-    return StudentTeacher(ExecutorEnsemble(members), backend or None)
+    """``ensemble:PATH+PATH[+...][#backend]`` teacher: the checkpoints acting as one."""
+    paths, backend = parse_ensemble(target)
+    return StudentTeacher(ExecutorEnsemble([load_policy(path) for path in paths]),
+                          backend or None)
 
 
 def pretrained_teacher() -> StudentTeacher:

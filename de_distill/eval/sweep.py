@@ -153,8 +153,12 @@ def weights_digest(spec: str) -> str:
     fine-tuned in place is evaluated again."""
     kind, prefixed, target = spec.partition(":")
     if kind in ("skills", "ensemble"):  # several executors: the digest of all of them
-        members = (parse_skills(target).values() if kind == "skills" else
-                   [f"checkpoint:{path}" for path in target.partition("#")[0].split(",")])
+        if kind == "skills":
+            members = parse_skills(target).values()
+        else:
+            from de_distill.distill.ensemble import parse_ensemble
+
+            members = [f"checkpoint:{path}" for path in parse_ensemble(target)[0]]
         parts = [weights_digest(member) for member in members]
         if not any(parts):
             return ""

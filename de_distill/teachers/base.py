@@ -55,7 +55,7 @@ BUILT_IN_TEACHERS = {"pretrained": "de_distill.distill.policy_teacher:pretrained
 BUILT_IN_LOADERS = {"checkpoint": "de_distill.distill.policy_teacher:load_checkpoint",
                     "ensemble": "de_distill.distill.policy_teacher:load_ensemble"}
 """This package's own policy teachers (``pretrained``) and loaders (``checkpoint:PATH``,
-``ensemble:PATH,PATH``) as
+``ensemble:PATH+PATH``) as
 ``MODULE:FACTORY``, imported when named: they live with the students, which this module must
 not import."""
 
@@ -113,7 +113,7 @@ def make_teacher(spec: str, **kwargs: Any) -> Teacher:
         names = sorted({*TEACHERS, *BUILT_IN_TEACHERS,
                         *(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))})
         raise ValueError(f"unknown teacher {spec!r}; choose from {', '.join(names)}, "
-                         "lerobot:PATH, checkpoint:PATH, ensemble:PATH,PATH, "
+                         "lerobot:PATH, checkpoint:PATH, ensemble:PATH+PATH, "
                          "plugin:MODULE:FACTORY, "
                          "skills:SKILL=SPEC,...")
     return factory(**kwargs)

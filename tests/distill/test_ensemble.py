@@ -37,10 +37,12 @@ def test_the_ensemble_acts_with_its_members_mean_velocity_and_close_probability(
     torch.testing.assert_close(ensemble.select_action(batch)[:, :4], (va + vb) / 2)
 
 
-@pytest.mark.parametrize("logits,closes", [((3.0, -1.0), True), ((1.0, -3.0), False)])
+@pytest.mark.parametrize("logits,closes", [((3.0, -1.0), True), ((1.0, -3.0), False),
+                                           ((3.0, -1.0, -1.0), False)])
 def test_a_split_grip_goes_with_the_mean_probability(logits, closes):
-    # one member closes and the other opens either way; the mean of p = .95 and .27 closes,
-    # of .73 and .05 opens - a vote, or the first member alone, gets one of the two wrong
+    # members disagree; the mean of p = .95 and .27 closes, of .73 and .05 opens - a vote, or
+    # the first member alone, gets one of these wrong - and of .95, .27, .27 (.497) opens,
+    # where the mean logit (0.33) would close
     members = [_executor(i, logit, grip_sampling=False) for i, logit in enumerate(logits)]
     grip = ExecutorEnsemble(members).select_action(_batch(2))[:, 4]
     assert grip.tolist() == [1.0 if closes else -1.0] * 2
@@ -59,7 +61,7 @@ def test_sampled_grips_replay_after_reset():
 def test_members_must_be_alike():
     with pytest.raises(ValueError, match="two or more checkpoints"):
         ExecutorEnsemble([_executor(0)])
-    with pytest.raises(ValueError, match="image_size is 64 in the first and 96 in another"):
+    with pytest.raises(ValueError, match="agree on image_size: it is 64 in the first and 96"):
         ExecutorEnsemble([_executor(0), _executor(1, image_size=96)])
     with pytest.raises(ValueError, match="one kind of policy"):
         ExecutorEnsemble([_executor(0), MonolithicPolicy(MonolithicConfig())])
@@ -68,7 +70,7 @@ def test_members_must_be_alike():
 def test_the_ensemble_teacher_acts_in_the_simulator_as_the_mean_of_its_checkpoints(tmp_path):
     for seed in (0, 1):
         _executor(seed).save_pretrained(tmp_path / f"s{seed}")
-    spec = f"ensemble:{tmp_path / 's0'},{tmp_path / 's1'}"
+    spec = f"ensemble:{tmp_path / 's0'}+{tmp_path / 's1'}"
     teacher = make_teacher(spec)
     alone = [make_teacher(f"checkpoint:{tmp_path / f's{seed}'}") for seed in (0, 1)]
     assert isinstance(teacher, StudentTeacher) and teacher.name == "de_executor_ensemble"
@@ -81,5 +83,9 @@ def test_the_ensemble_teacher_acts_in_the_simulator_as_the_mean_of_its_checkpoin
         each.reset(task)
         actions.append(each.act(obs))
     np.testing.assert_allclose(actions[0][:4], (actions[1][:4] + actions[2][:4]) / 2, atol=1e-6)
-    with pytest.raises(ValueError, match="two or more checkpoints"):
-        make_teacher(f"ensemble:{tmp_path / 's0'}")
+    for one in (f"{tmp_path / 's0'}", f"{tmp_path / 's0'}+", f"+{tmp_path / 's0'}"):
+        with pytest.raises(ValueError, match="two or more checkpoints and no empty path"):
+            make_teacher(f"ensemble:{one}")
+    # an ensemble is one executor of a skills: policy (its paths joined by +, not commas)
+    skills = make_teacher(f"skills:stack={spec},lift=scripted")
+    assert skills.executors["stack"].name == "de_executor_ensemble"

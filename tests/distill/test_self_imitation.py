@@ -149,7 +149,6 @@ def test_cli_errors_are_one_line(anchor, tmp_path, capsys):
     assert code != 0 and "de-distill checkpoint" in capsys.readouterr().err
 
 
-
 def test_a_policy_reading_a_camera_the_dataset_lacks_is_refused_before_any_rollout(
         anchor, tmp_path, capsys):
     views, _ = anchor

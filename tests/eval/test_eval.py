@@ -218,7 +218,7 @@ def test_weights_digest_follows_the_config_as_loaded_not_its_bytes(tmp_path):
 def test_an_ensembles_digest_follows_every_member(tmp_path):
     for name in ("a", "b"):
         ExecutorPolicy(ExecutorConfig()).save_pretrained(tmp_path / name)
-    spec = f"ensemble:{tmp_path / 'a'},{tmp_path / 'b'}"
+    spec = f"ensemble:{tmp_path / 'a'}+{tmp_path / 'b'}"
     before = weights_digest(spec)
     assert before not in ("", weights_digest(f"checkpoint:{tmp_path / 'a'}"))
     ExecutorPolicy(ExecutorConfig()).save_pretrained(tmp_path / "b")  # b trained again
