@@ -25,11 +25,6 @@ def parse_ensemble(target: str) -> tuple[list[str], str]:
     return members, backend
 
 
-def _comparable(value: object) -> object:
-    """Lists and tuples alike (a config read from JSON holds lists where a new one has tuples)."""
-    return tuple(value) if isinstance(value, list | tuple) else value
-
-
 class ExecutorEnsemble(nn.Module):
     """Executors trained alike (other seeds, other data) acting together: the mean of their
     velocities and of their probabilities to close the gripper, the grip drawn (or thresholded)
@@ -46,7 +41,7 @@ class ExecutorEnsemble(nn.Module):
                 raise ValueError(f"an ensemble's members are one kind of policy: {first.name} "
                                  f"and {other.name} are mixed")
             for field in SHARED_SETTINGS:
-                a, b = (_comparable(getattr(m.config, field)) for m in (first, other))
+                a, b = getattr(first.config, field), getattr(other.config, field)
                 if a != b:
                     raise ValueError(f"an ensemble's members must agree on {field}: it is "
                                      f"{a!r} in the first and {b!r} in another")

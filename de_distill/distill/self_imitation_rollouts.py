@@ -11,7 +11,7 @@ import torch
 from tqdm import tqdm
 
 from de_distill.distill.cell_weighting import cell_counts
-from de_distill.distill.modeling_executor import ExecutorPolicy
+from de_distill.distill.modeling_executor import ExecutorPolicy, with_grip
 from de_distill.distill.rl_env import cell_key, make_vector_env
 
 if TYPE_CHECKING:
@@ -33,8 +33,7 @@ def explore(policy: ExecutorPolicy, views: torch.Tensor, state: torch.Tensor, no
     """
     velocity, logit = policy.net(views.permute(0, 1, 4, 2, 3), policy.normalise_state(state))
     velocity = velocity + noise * torch.randn(velocity.shape, generator=generator)
-    close = torch.rand(logit.shape, generator=generator) < torch.sigmoid(logit)
-    return torch.cat([velocity.clamp(-1, 1), torch.where(close, 1.0, -1.0)[:, None]], 1)
+    return with_grip(velocity.clamp(-1, 1), torch.sigmoid(logit), generator)
 
 
 def rollout_round(policy: ExecutorPolicy, cfg: SelfImitationConfig, seed: int,
