@@ -336,6 +336,10 @@ def build_parser() -> argparse.ArgumentParser:
     re_.add_argument("--image-size", type=_positive, default=0,
                      help="side of the views (default: the recorded images'); another size "
                           "renders them from the physics (sim backend, silhouette edges)")
+    re_.add_argument("--extra-cameras", type=_names, default=(),
+                     help="comma-separated cameras the source did not record to view as well, "
+                          "e.g. wrist (the hand's camera), rendered from the physics (sim "
+                          "backend, silhouette edges)")
 
     me = add_command("merge", help="several datasets as one (LeRobot's merge, our metadata "
                      "joined)")

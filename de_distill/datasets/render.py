@@ -16,7 +16,7 @@ from de_distill.dispatcher.filters import AUTO_EDGES, check_edge_method
 from de_distill.dispatcher.representations import REPRESENTATIONS, check_representation
 from de_distill.dispatcher.segmentation import estimate_empty
 from de_distill.locking import writes_output
-from de_distill.sim.arena import SceneLayout
+from de_distill.sim.arena import ALL_CAMERAS, SceneLayout
 from de_distill.sim.objects import object_spec
 from de_distill.sim.scene import Scene
 
@@ -53,6 +53,9 @@ class RenderConfig:
     """Side of the rendered views; 0: the source's camera size. Another size needs the sim
     backend with silhouette edges, which render the masks and outlines from the recorded
     physics at that size (an executor that sees more pixels than were recorded)."""
+    extra_cameras: tuple[str, ...] = ()
+    """Cameras the source did not record to view as well (``wrist``: the hand's camera),
+    rendered from the recorded physics: the sim backend with silhouette edges only."""
 
 
 class DatasetRenderer:
@@ -92,6 +95,7 @@ class DatasetRenderer:
         if self.size != recorded_side and self.size % 16:
             raise ValueError(f"--image-size must be a multiple of 16 (the executor halves it "
                              f"four times), got {self.size}")
+        self.extra = self._extra_cameras()
         self.override = parse_task(cfg.task) if cfg.task else None
         kwargs: dict = {"model": cfg.owlvit_model} if cfg.backend == "owlvit" else {}
         if cfg.backend == "color" and self.edges == "silhouette":
@@ -107,13 +111,31 @@ class DatasetRenderer:
         self._scenes: dict[SceneLayout, Scene] = {}
         features = {k: dict(v) for k, v in self.source.meta.features.items()
                     if k not in LEROBOT_COLUMNS}
-        for cam in self.cameras:
-            view = dict(features[IMAGE_PREFIX + cam], dtype="image",
+        for cam in (*self.cameras, *self.extra):
+            view = dict(features[IMAGE_PREFIX + self.cameras[0]], dtype="image",
                         shape=(self.size, self.size, 3))
             view.pop("info", None)
             features[IMAGE_PREFIX + cam] = view
         self.features = features
         self.carried = [k for k in features if not k.startswith(IMAGE_PREFIX)]
+
+    def _extra_cameras(self) -> tuple[str, ...]:
+        extra = tuple(dict.fromkeys(self.cfg.extra_cameras))
+        if not extra:
+            return extra
+        unknown = [c for c in extra if c not in ALL_CAMERAS]
+        if unknown:
+            raise ValueError(f"--extra-cameras {','.join(unknown)}: the scene has no such "
+                             f"camera; choose from {', '.join(ALL_CAMERAS)}")
+        recorded = [c for c in extra if c in self.cameras]
+        if recorded:
+            raise ValueError(f"--extra-cameras {','.join(recorded)}: {self.cfg.input} "
+                             "recorded it already; name only cameras it lacks")
+        if self.cfg.backend != "sim" or self.edges != "silhouette":
+            raise ValueError(f"--extra-cameras views cameras nobody recorded from the physics: "
+                             f"it needs --backend sim with silhouette edges, not "
+                             f"{self.cfg.backend} with {self.edges} edges")
+        return extra
 
     def _edge_method(self) -> str:
         """``cfg.edges``, with ``auto`` resolved: silhouette where the backend can tell the
@@ -163,10 +185,12 @@ class DatasetRenderer:
                     self.override or parse_task(str(source.meta.episodes[ep]["tasks"][0])))
                 images = camera_frames(data)
                 physics = data.get(PHYSICS) if cfg.backend == "sim" else None
-                views: dict[str, list] = {cam: [] for cam in self.cameras}
+                views: dict[str, list] = {cam: [] for cam in (*self.cameras, *self.extra)}
+                unread = np.zeros((self.size, self.size, 3), np.uint8)  # physics-only views
                 for t in range(len(data["timestamp"])):
-                    frame_views = dispatcher.views({c: images[c][t] for c in self.cameras},
-                                                   None if physics is None else physics[t])
+                    frame = {c: images[c][t] for c in self.cameras} | dict.fromkeys(self.extra,
+                                                                                     unread)
+                    frame_views = dispatcher.views(frame, None if physics is None else physics[t])
                     for cam, view in frame_views.items():
                         views[cam].append(view)
                 frames = {k: data[k] for k in self.carried}

@@ -23,6 +23,14 @@ class Dispatcher:
         self.edge_method = check_edge_method(edge_method)
         self.call: ExecutorCall | None = None
 
+    @property
+    def reads_physics_only(self) -> bool:
+        """Whether the views come from the physics alone (sim masks; silhouette edges or
+        none): then no camera image is read, and a camera nobody recorded can be viewed."""
+        with_edges = REPRESENTATIONS[self.representation][1]
+        return self.segmenter.name == "sim" and (not with_edges
+                                                 or self.edge_method == "silhouette")
+
     def set_task(self, task: str | ExecutorCall) -> ExecutorCall:
         self.call = task if isinstance(task, ExecutorCall) else parse_task(task)
         return self.call

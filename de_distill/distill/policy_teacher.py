@@ -80,7 +80,16 @@ class StudentTeacher(Teacher):
 
     def inputs(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """The policy's per-camera input images: dispatcher views, or raw RGB."""
-        images = {c: observation[c] for c in self.policy.config.cameras}
+        cameras = self.policy.config.cameras
+        unseen = [c for c in cameras if c not in observation]
+        if unseen and not (self.uses_dispatcher and self._dispatcher.reads_physics_only):
+            raise ValueError(f"the observation has no {', '.join(unseen)} image; only the sim "
+                             f"backend with silhouette edges views a camera from the physics: "
+                             f"use checkpoint:PATH#sim, or an environment with cameras="
+                             f"{tuple(cameras)}")
+        size = self.policy.config.image_size
+        unread = np.zeros((size, size, 3), np.uint8)  # a physics-only view reads no image
+        images = {c: observation.get(c, unread) for c in cameras}
         if self.uses_dispatcher:
             images = self._dispatcher.views(images, observation.get("physics"))
         return images

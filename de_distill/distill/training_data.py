@@ -20,7 +20,7 @@ from de_distill.datasets.features import ACTION, STATE, camera_key
 from de_distill.datasets.reading import open_dataset
 from de_distill.datasets.recording import read_metadata
 from de_distill.distill.views_settings import views_settings
-from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.sim.arena import ALL_CAMERAS
 
 
 @dataclass
@@ -46,7 +46,7 @@ class TrainingData:
 def _views(dataset) -> tuple:
     """What a student trained on ``dataset`` sees and outputs, as a comparable tuple."""
     features = dataset.meta.features
-    cameras = tuple(c for c in CAMERA_NAMES if camera_key(c) in features)
+    cameras = tuple(c for c in ALL_CAMERAS if camera_key(c) in features)
     shapes = tuple((key, tuple(features[key]["shape"]))
                    for key in (*map(camera_key, cameras), STATE, ACTION) if key in features)
     return cameras, shapes

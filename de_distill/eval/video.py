@@ -43,8 +43,8 @@ def _stack_rows(rows: list[np.ndarray]) -> np.ndarray:
 
 def rollout_video(path: Path, env: RGBStackingEnv, policy: Teacher, task: Task,
                   seed: int, scale: int = 2) -> tuple[Path, bool]:
-    """One episode: top row the cameras' RGB, bottom row the policy's inputs (if it has a
-    dispatcher). Returns the file and whether the episode succeeded."""
+    """One episode: top row the benchmark cameras' RGB, bottom row the policy's inputs (if it
+    has a dispatcher; every camera it reads). Returns the file and whether the episode succeeded."""
     obs, info = env.reset(seed=seed, options={"task": task})
     policy.reset(task)
     frames = []
@@ -53,7 +53,7 @@ def rollout_video(path: Path, env: RGBStackingEnv, policy: Teacher, task: Task,
         inputs = getattr(policy, "inputs", None)
         if inputs is not None and getattr(policy, "uses_dispatcher", False):
             views = inputs(obs)
-            rows.append(np.concatenate([views[c] for c in CAMERA_NAMES], axis=1))
+            rows.append(np.concatenate(list(views.values()), axis=1))  # its cameras, wrist too
         frame = _stack_rows(rows)
         frames.append(frame.repeat(scale, axis=0).repeat(scale, axis=1))
         obs, _, terminated, truncated, info = env.step(act_checked(policy, obs, step))

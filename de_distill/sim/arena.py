@@ -25,6 +25,15 @@ CAMERA_POSITIONS: dict[str, tuple[float, float, float]] = {
 """Benchmark camera positions in the robot frame; each looks at the basket centre."""
 CAMERA_NAMES: tuple[str, ...] = tuple(CAMERA_POSITIONS)
 CAMERA_FOVY = 30.0
+WRIST_CAMERA = "wrist"
+"""A camera on the hand beside the palm, looking down between the fingers: not one of the
+benchmark's cameras, an extra view of the grasp that only the sim backend renders (from the
+physics; a moving camera has no fixed empty workspace for the colour backend)."""
+WRIST_CAMERA_POS = (0.0, 0.035, 0.09)
+"""Its position in the hand frame (m): beside the palm, above the finger pads."""
+WRIST_CAMERA_FOVY = 70.0
+ALL_CAMERAS: tuple[str, ...] = (*CAMERA_NAMES, WRIST_CAMERA)
+"""Every camera a scene has."""
 
 FINGER_TRAVEL = 0.041
 """Stroke of each finger from fully open (0) to closed (m)."""
@@ -124,6 +133,9 @@ def _add_gripper(root: mjcf.RootElement) -> None:
     hand.add("geom", name="wrist", type="cylinder", size=[0.025, 0.04], pos=[0, 0, 0.126],
              rgba=grey, group=FOREGROUND_GROUP)
     hand.add("site", name="tcp", pos=[0, 0, 0], size=[0.004], rgba=[1, 1, 0, 0])
+    wrist = np.asarray(WRIST_CAMERA_POS)
+    hand.add("camera", name=WRIST_CAMERA, pos=wrist.tolist(), fovy=WRIST_CAMERA_FOVY,
+             xyaxes=_look_at_xyaxes(wrist, np.array([0.0, 0.012, -0.03])))
     finger_half_height = 0.037
     for side, sign in (("left", -1.0), ("right", 1.0)):
         x0 = sign * (MAX_OPENING / 2 + FINGER_HALF_THICKNESS)
@@ -167,7 +179,7 @@ def build_scene(layout: SceneLayout) -> mjcf.RootElement:
     look = layout.background
     root.visual.headlight.ambient = [look.ambient] * 3
     root.visual.headlight.diffuse = [look.light] * 3
-    getattr(root.visual, "global").offwidth = 128 * len(CAMERA_NAMES)
+    getattr(root.visual, "global").offwidth = 128 * len(ALL_CAMERAS)
     getattr(root.visual, "global").offheight = 256
     root.worldbody.add("light", name="top_light", pos=[0.6, 0, 1.5], dir=[0, 0, -1],
                        directional="true", castshadow="false", diffuse=[look.light] * 3)

@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 
 from de_distill.sim.arena import (
+    ALL_CAMERAS,
     CAMERA_NAMES,
     FINGER_TRAVEL,
     MAX_OPENING,
@@ -114,9 +115,9 @@ class RGBStackingEnv(gym.Env):
             setattr(config, key, value)
         check_object_set(config.object_set)
         check_condition(config.condition)
-        unknown = set(config.cameras) - set(CAMERA_NAMES)
+        unknown = set(config.cameras) - set(ALL_CAMERAS)
         if unknown:
-            raise ValueError(f"unknown cameras {sorted(unknown)}; choose from {CAMERA_NAMES}")
+            raise ValueError(f"unknown cameras {sorted(unknown)}; choose from {ALL_CAMERAS}")
         self.config = config
         self.render_mode = "rgb_array"
         self.n_substeps = round(config.control_dt / 0.005)

@@ -169,3 +169,40 @@ def test_views_at_another_size_are_rendered_from_the_physics(recording, tmp_path
                      *flags]) == 2
         assert message in capsys.readouterr().err
     assert not is_dataset(tmp_path / "o")
+
+
+def test_a_camera_nobody_recorded_is_viewed_from_the_physics(recording, tmp_path, capsys):
+    """``--extra-cameras wrist``: the hand's camera, which collect does not record, rendered
+    from the recorded physics beside the recorded cameras' views."""
+    from de_distill.sim.arena import WRIST_CAMERA
+
+    out = tmp_path / "wrist"
+    assert main(["render", "--input", str(recording), "--out", str(out),
+                 "--extra-cameras", WRIST_CAMERA]) == 0
+    b = read_episode(_load(out), 0)
+    meta = read_metadata(out)["episodes"][0]
+    env = RGBStackingEnv(object_set=meta["object_set"])
+    env.reset(seed=meta["seed"])
+    labels = {n: k + 1 for k, n in enumerate(env.scene.object_names)}
+    red_seen = 0
+    for t in (0, 40, len(b[ACTION]) - 1):
+        env.scene.set_state(b[PHYSICS][t])
+        seg = env.scene.segmentation((*CAMERA_NAMES, WRIST_CAMERA))
+        for cam in (*CAMERA_NAMES, WRIST_CAMERA):
+            view = b[camera_key(cam)][t]
+            np.testing.assert_array_equal(view[..., 0] > 0, seg[cam] == labels["red"])
+            np.testing.assert_array_equal(view[..., 1] > 0, seg[cam] == labels["blue"])
+        red_seen += int((b[camera_key(WRIST_CAMERA)][t][..., 0] > 0).sum())
+    assert red_seen > 50  # the wrist sees the object it grasps
+    capsys.readouterr()
+    for flags, message in ((["--extra-cameras", "top"], "no such camera"),
+                           (["--extra-cameras", "front_left"], "recorded it already"),
+                           (["--extra-cameras", WRIST_CAMERA, "--backend", "color"],
+                            "needs --backend sim with silhouette edges"),
+                           (["--extra-cameras", WRIST_CAMERA, "--edges", "canny"],
+                            "needs --backend sim with silhouette edges")):
+        assert main(["render", "--input", str(recording), "--out", str(tmp_path / "o"),
+                     *flags]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1
+    assert not is_dataset(tmp_path / "o")

@@ -255,3 +255,44 @@ def test_data_parallel_training_under_torchrun(views, tmp_path):
     state = _history(run)
     assert state["processes"] == 2 and state["step"] == 20
     load_policy(run / "best")
+
+
+def test_a_student_of_wrist_views_acts_without_a_recorded_wrist_image(source, tmp_path):
+    """Trained on ``render --extra-cameras wrist``, the student has four cameras; acting in an
+    environment that renders only the benchmark's three, its dispatcher views the hand's
+    camera from the physics - and refuses a backend that would need the wrist's image."""
+    from de_distill.datasets.render import RenderConfig, render_dataset
+    from de_distill.distill.policy_teacher import StudentTeacher
+    from de_distill.sim import RGBStackingEnv
+    from de_distill.sim.arena import CAMERA_NAMES, WRIST_CAMERA
+    from de_distill.teachers import make_teacher
+
+    rendered = render_dataset(RenderConfig(input=str(source), out=str(tmp_path / "wv"),
+                                           extra_cameras=(WRIST_CAMERA,)), progress=False)
+    train(TrainConfig(dataset=str(rendered), out=str(tmp_path / "run"), steps=4, batch_size=8,
+                      eval_every=0, final_eval=False), progress=False)
+    policy = load_policy(tmp_path / "run" / "last")
+    assert policy.config.cameras == (*CAMERA_NAMES, WRIST_CAMERA)
+    env = RGBStackingEnv(object_set="cubes")
+    obs, _ = env.reset(seed=1)
+    assert WRIST_CAMERA not in obs
+    teacher = StudentTeacher(policy)
+    teacher.bind(env)
+    teacher.reset(StackTask())
+    expert = make_teacher("scripted")
+    expert.bind(env)
+    expert.reset(StackTask())
+    for _ in range(40):  # the expert's hand goes down to red
+        obs = env.step(expert.act(obs))[0]
+    views = teacher.inputs(obs)
+    red = env.scene.object_names.index("red") + 1
+    np.testing.assert_array_equal(views[WRIST_CAMERA][..., 0] > 0,
+                                  env.scene.segmentation((WRIST_CAMERA,))[WRIST_CAMERA] == red)
+    assert (views[WRIST_CAMERA][..., 0] > 0).sum() > 20  # red under the hand fills its view
+    assert teacher.act(obs).shape == (5,)
+    colour = StudentTeacher(policy, "color")
+    colour.bind(env)
+    colour.reset(StackTask())
+    with pytest.raises(ValueError, match="no wrist image"):
+        colour.inputs(obs)
+    env.close()

@@ -2,6 +2,7 @@ import subprocess
 import sys
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -367,3 +368,26 @@ def test_released_start_puts_the_open_hand_where_a_successful_call_leaves_it():
     assert -0.021 < min(heights) < 0.0 < 0.01 < max(heights) < 0.026  # beside it and above it
     with pytest.raises(ValueError, match="released .* give stacked"):
         env.reset(seed=0, options={"released": True})
+
+
+def test_the_wrist_camera_rides_on_the_hand():
+    """The hand's camera sees its own fingers at the same pixels wherever the hand is and
+    however it turns; a fixed camera sees them move."""
+    from de_distill.sim.arena import WRIST_CAMERA
+    from de_distill.sim.scene import GRIPPER_LABEL
+
+    env = RGBStackingEnv(object_set="cubes", cameras=(*CAMERA_NAMES, WRIST_CAMERA))
+    obs, _ = env.reset(seed=0)
+    assert obs[WRIST_CAMERA].shape == (64, 64, 3) and obs[WRIST_CAMERA].std() > 0
+    scene = env.scene
+    gripper = {}
+    for pose in ((0.55, -0.08, 0.16, 0.0), (0.65, 0.08, 0.13, 1.2)):
+        scene.set_hand_pose(np.array(pose[:3]), pose[3])
+        mujoco.mj_forward(scene.model, scene.data)
+        seen = scene.foreground((WRIST_CAMERA, "front_left"))
+        gripper[pose] = {cam: labels == GRIPPER_LABEL for cam, labels in seen.items()}
+    first, second = gripper.values()
+    assert first[WRIST_CAMERA].mean() > 0.05  # its fingers and palm fill part of the view
+    np.testing.assert_array_equal(first[WRIST_CAMERA], second[WRIST_CAMERA])
+    assert (first["front_left"] != second["front_left"]).sum() > 20
+    env.close()
