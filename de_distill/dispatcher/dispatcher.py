@@ -10,6 +10,7 @@ from de_distill.dispatcher.filters import check_edge_method, edge_filter, silhou
 from de_distill.dispatcher.parsing import ExecutorCall, parse_task
 from de_distill.dispatcher.representations import REPRESENTATIONS, check_representation, pack_view
 from de_distill.dispatcher.segmentation import Segmenter, make_segmenter
+from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.scene import Scene
 
 
@@ -61,5 +62,10 @@ def scene_dispatcher(scene: Scene, backend: str, representation: str, edge_metho
         return Dispatcher(make_segmenter("sim", scene=scene), representation, edge_method)
     kwargs = {}
     if backend == "color" and edge_method == "silhouette":
+        moving = [c for c in cameras if c not in CAMERA_NAMES]
+        if moving:
+            raise ValueError(f"the {', '.join(moving)} camera moves with the hand, and the color "
+                             f"backend's silhouette edges need a fixed camera's empty "
+                             f"workspace: use the sim backend (checkpoint:PATH#sim)")
         kwargs["empty"] = scene.render_empty(cameras)
     return Dispatcher(make_segmenter(backend, **kwargs), representation, edge_method)

@@ -27,8 +27,8 @@ CAMERA_NAMES: tuple[str, ...] = tuple(CAMERA_POSITIONS)
 CAMERA_FOVY = 30.0
 WRIST_CAMERA = "wrist"
 """A camera on the hand beside the palm, looking down between the fingers: not one of the
-benchmark's cameras, an extra view of the grasp that only the sim backend renders (from the
-physics; a moving camera has no fixed empty workspace for the colour backend)."""
+benchmark's cameras, an extra view of the grasp. The sim backend turns it into executor views
+from the physics; a moving camera has no fixed empty workspace for the colour backend."""
 WRIST_CAMERA_POS = (0.0, 0.035, 0.09)
 """Its position in the hand frame (m): beside the palm, above the finger pads."""
 WRIST_CAMERA_FOVY = 70.0

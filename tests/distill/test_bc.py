@@ -260,7 +260,8 @@ def test_data_parallel_training_under_torchrun(views, tmp_path):
 def test_a_student_of_wrist_views_acts_without_a_recorded_wrist_image(source, tmp_path):
     """Trained on ``render --extra-cameras wrist``, the student has four cameras; acting in an
     environment that renders only the benchmark's three, its dispatcher views the hand's
-    camera from the physics - and refuses a backend that would need the wrist's image."""
+    camera from the physics - and refuses the colour backend, which has no empty workspace of
+    a moving camera."""
     from de_distill.datasets.render import RenderConfig, render_dataset
     from de_distill.distill.policy_teacher import StudentTeacher
     from de_distill.sim import RGBStackingEnv
@@ -292,7 +293,6 @@ def test_a_student_of_wrist_views_acts_without_a_recorded_wrist_image(source, tm
     assert teacher.act(obs).shape == (5,)
     colour = StudentTeacher(policy, "color")
     colour.bind(env)
-    colour.reset(StackTask())
-    with pytest.raises(ValueError, match="no wrist image"):
-        colour.inputs(obs)
+    with pytest.raises(ValueError, match="wrist camera moves with the hand"):
+        colour.reset(StackTask())
     env.close()
