@@ -96,6 +96,7 @@ class DatasetRenderer:
             raise ValueError(f"--image-size must be a multiple of 16 (the executor halves it "
                              f"four times), got {self.size}")
         self.extra = self._extra_cameras()
+        self.unread = np.zeros((self.size, self.size, 3), np.uint8)  # an extra camera's image
         self.override = parse_task(cfg.task) if cfg.task else None
         kwargs: dict = {"model": cfg.owlvit_model} if cfg.backend == "owlvit" else {}
         if cfg.backend == "color" and self.edges == "silhouette":
@@ -111,9 +112,9 @@ class DatasetRenderer:
         self._scenes: dict[SceneLayout, Scene] = {}
         features = {k: dict(v) for k, v in self.source.meta.features.items()
                     if k not in LEROBOT_COLUMNS}
-        for cam in (*self.cameras, *self.extra):
-            view = dict(features[IMAGE_PREFIX + self.cameras[0]], dtype="image",
-                        shape=(self.size, self.size, 3))
+        for cam in (*self.cameras, *self.extra):  # an extra camera: like the first recorded
+            view = dict(features.get(IMAGE_PREFIX + cam, features[IMAGE_PREFIX + self.cameras[0]]),
+                        dtype="image", shape=(self.size, self.size, 3))
             view.pop("info", None)
             features[IMAGE_PREFIX + cam] = view
         self.features = features
@@ -186,10 +187,9 @@ class DatasetRenderer:
                 images = camera_frames(data)
                 physics = data.get(PHYSICS) if cfg.backend == "sim" else None
                 views: dict[str, list] = {cam: [] for cam in (*self.cameras, *self.extra)}
-                unread = np.zeros((self.size, self.size, 3), np.uint8)  # physics-only views
                 for t in range(len(data["timestamp"])):
                     frame = {c: images[c][t] for c in self.cameras} | dict.fromkeys(self.extra,
-                                                                                     unread)
+                                                                                     self.unread)
                     frame_views = dispatcher.views(frame, None if physics is None else physics[t])
                     for cam, view in frame_views.items():
                         views[cam].append(view)

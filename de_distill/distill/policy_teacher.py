@@ -87,9 +87,11 @@ class StudentTeacher(Teacher):
                              f"backend with silhouette edges views a camera from the physics: "
                              f"use checkpoint:PATH#sim, or an environment with cameras="
                              f"{tuple(cameras)}")
-        size = self.policy.config.image_size
-        unread = np.zeros((size, size, 3), np.uint8)  # a physics-only view reads no image
-        images = {c: observation.get(c, unread) for c in cameras}
+        images = {c: observation[c] for c in cameras if c in observation}
+        if unseen:
+            size = self.policy.config.image_size
+            images = {c: images.get(c, np.zeros((size, size, 3), np.uint8))  # not read
+                      for c in cameras}
         if self.uses_dispatcher:
             images = self._dispatcher.views(images, observation.get("physics"))
         return images
