@@ -414,6 +414,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also fit the wrist yaw rate as K classes over [-1, 1] (odd) and turn "
                          "at the best class's rate (default: regressed only, or the "
                          "--init-from checkpoint's)")
+    tr.add_argument("--chunk-size", type=_positive, default=None, metavar="K",
+                    help="predict each frame's next K actions and act with the temporal "
+                         "ensemble of the chunks covering each step, as ACT (default 1: the "
+                         "current action only, or the --init-from checkpoint's)")
     tr.add_argument("--seed", type=int, default=0, help="seed of weights and batches")
     tr.add_argument("--mixed-precision", choices=MIXED_PRECISION, default="no",
                     help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX, slower "

@@ -8,9 +8,20 @@ from de_distill.datasets.features import ACTION, STATE, camera_key
 from de_distill.distill.frame_cache import FrameCache
 
 
-def frame_batch(cache: FrameCache, idx: torch.Tensor,
-                cameras: tuple[str, ...]) -> dict[str, torch.Tensor]:
-    """The policy's input batch for the cached frames at ``idx``."""
+def frame_batch(cache: FrameCache, idx: torch.Tensor, cameras: tuple[str, ...],
+                episode_end: torch.Tensor | None = None, chunk: int = 1
+                ) -> dict[str, torch.Tensor]:
+    """The policy's input batch for the cached frames at ``idx``; with ``chunk`` > 1 each
+    frame's next ``chunk`` actions (B, chunk, 5), LeRobot's ``action_is_pad`` marking those
+    past the last frame of its episode (``episode_end``: each frame's, see
+    :func:`~de_distill.distill.training_data.episode_ends`), which stand in for them."""
     images = cache.images(idx)
     batch = {camera_key(c): images[:, k] for k, c in enumerate(cameras)}
-    return batch | {STATE: cache.state[idx], ACTION: cache.action[idx]}
+    batch[STATE] = cache.state[idx]
+    if chunk == 1:
+        return batch | {ACTION: cache.action[idx]}
+    if episode_end is None:
+        raise ValueError("chunks of actions need each frame's episode end")
+    ahead = idx.unsqueeze(1) + torch.arange(chunk)
+    end = episode_end[idx].unsqueeze(1)
+    return batch | {ACTION: cache.action[torch.minimum(ahead, end)], "action_is_pad": ahead > end}

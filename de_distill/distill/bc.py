@@ -34,6 +34,7 @@ from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 from de_distill.distill.precision import autocast_bf16
 from de_distill.distill.training_data import (
     BatchSampler,
+    episode_ends,
     open_training_data,
     start_frame_weights,
 )
@@ -114,7 +115,7 @@ class TrainConfig:
     """Start from this checkpoint's weights and normalisation (a ``RUN/best``, or
     ``pretrained`` for the shipped teacher) instead of a fresh network; it must match the
     dataset's cameras, image size and representation, and ``channels`` and ``embedding_dim``
-    and ``yaw_bins`` where they are given (its weights fix its size)."""
+    ``yaw_bins`` and ``chunk_size`` where they are given (its weights fix its size)."""
     channels: tuple[int, ...] | None = None
     """ResNet block widths; ``None``: the network's default (8, 16, 32), or the
     ``init_from`` checkpoint's."""
@@ -124,6 +125,10 @@ class TrainConfig:
     yaw_bins: int | None = None
     """Wrist-yaw-rate classes the network also fits and acts with (``ExecutorConfig.yaw_bins``);
     ``None``: none (the yaw rate regressed), or the ``init_from`` checkpoint's."""
+    chunk_size: int | None = None
+    """Actions the executor predicts from each frame and acts with as a temporal ensemble
+    (``ExecutorConfig.chunk_size``); ``None``: 1 (no chunking), or the ``init_from``
+    checkpoint's."""
     cache: str = "auto"
     """Where decoded frames live while training: ``memory``, ``disk`` (``RUN/frame_cache``,
     read batch by batch; removed when the run finishes) or ``auto`` (memory when they take at
@@ -202,7 +207,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     cameras = data.cameras
     size = {k: v for k, v in (("channels", cfg.channels and tuple(cfg.channels)),
                               ("embedding_dim", cfg.embedding_dim),
-                              ("yaw_bins", cfg.yaw_bins)) if v is not None}
+                              ("yaw_bins", cfg.yaw_bins),
+                              ("chunk_size", cfg.chunk_size)) if v is not None}
     policy_cfg = config_cls(cameras=cameras, image_size=data.image_size, optimizer_lr=cfg.lr,
                             train_shift=cfg.shift, **size, **settings)
     torch.manual_seed(cfg.seed)
@@ -213,7 +219,13 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         policy = policy_cls(policy_cfg, dataset_stats=data.stats)
     # the run records the size it built (a default or the checkpoint's), as resume compares it
     cfg = replace(cfg, channels=tuple(policy.config.channels),
-                  embedding_dim=policy.config.embedding_dim, yaw_bins=policy.config.yaw_bins)
+                  embedding_dim=policy.config.embedding_dim, yaw_bins=policy.config.yaw_bins,
+                  chunk_size=policy.config.chunk_size)
+    if cfg.chunk_size > 1 and cfg.dagger_rounds:
+        raise ValueError("--chunk-size with --dagger-rounds: the relabelled frames are single "
+                         "states with no next actions; drop one of them")
+    episode_end = episode_ends([list(ds.meta.episodes["length"]) for ds in data.datasets]) \
+        if cfg.chunk_size > 1 else None
     optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total_steps = cfg.steps + cfg.dagger_rounds * cfg.dagger_steps
 
@@ -303,7 +315,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             dagger_done += 1
             policy.train()
         idx = sampler(len(cache), cfg.batch_size, gen)
-        batch = {k: v.to(accelerator.device) for k, v in frame_batch(cache, idx, cameras).items()}
+        batch = {k: v.to(accelerator.device) for k, v in
+                 frame_batch(cache, idx, cameras, episode_end, cfg.chunk_size).items()}
         # autocast here, not Accelerator(mixed_precision=...): Accelerate's state is
         # process-wide and refuses a second run in the same process with another precision
         with torch.autocast(accelerator.device.type, dtype=torch.bfloat16, enabled=bf16):

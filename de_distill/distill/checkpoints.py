@@ -101,8 +101,8 @@ def load_optimizer(path: Path, optimizer) -> dict:
 
 def load_run_executor(policy: str, run: Path, resume: bool) -> ExecutorPolicy:
     """The executor a fine-tuning run starts from: ``policy``, or ``run/last`` to resume;
-    refuses a run that exists without ``resume``, a resume with nothing to resume, and a
-    monolithic policy."""
+    refuses a run that exists without ``resume``, a resume with nothing to resume, a
+    monolithic policy and an action-chunking one."""
     if (run / "last").exists() and not resume:
         raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
     if resume and not (run / "last").exists():
@@ -111,4 +111,8 @@ def load_run_executor(policy: str, run: Path, resume: bool) -> ExecutorPolicy:
     if not isinstance(executor, ExecutorPolicy) or executor.config.representation == "rgb":
         raise ValueError(f"{policy} is a monolithic policy; fine-tuning needs a D/E "
                          "executor (de-distill train --arch executor)")
+    if executor.config.chunk_size > 1:
+        raise ValueError(f"{policy} predicts chunks of {executor.config.chunk_size} actions; "
+                         "fine-tuning learns one action a frame: fine-tune an executor "
+                         "trained without --chunk-size")
     return executor

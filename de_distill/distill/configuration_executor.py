@@ -34,6 +34,14 @@ class ExecutorConfig(PreTrainedConfig):
     """Wrist-yaw-rate classes over [-1, 1] (odd: one is 0); the policy turns at the
     best-scoring class's rate instead of the regressed one. 0: the yaw rate is regressed
     only. Checkpoints saved before this field existed load with this default."""
+    chunk_size: int = 1
+    """Actions the network predicts from each frame, the current one and the next
+    ``chunk_size - 1`` (action chunking, as ACT): trained on each frame's next actions within
+    its episode; it acts with the temporal ensemble of every chunk that covers the step.
+    1: the current action only. Checkpoints saved before this field existed load with 1."""
+    chunk_decay: float = 0.01
+    """Temporal ensemble weights ``exp(-chunk_decay * i)``, ``i`` = 0 for the oldest chunk
+    covering the step (ACT's m): 0 averages the chunks alike, larger favours the oldest."""
     representation: str = "mask+edge"
     """Dispatcher representation the executor was trained on (``rgb``: no dispatcher)."""
     backend: str = "sim"
@@ -72,6 +80,12 @@ class ExecutorConfig(PreTrainedConfig):
         if self.yaw_bins and (self.yaw_bins < 3 or self.yaw_bins % 2 == 0):
             raise ValueError(f"yaw_bins must be 0 or odd and at least 3 (one class is a yaw "
                              f"rate of 0), got {self.yaw_bins}")
+        if self.chunk_size < 1:
+            raise ValueError(f"chunk_size must be at least 1 (1: no chunking), got "
+                             f"{self.chunk_size}")
+        if self.chunk_size > 1 and self.yaw_bins:
+            raise ValueError("yaw_bins classify the current yaw rate only: give chunk_size 1 "
+                             "or yaw_bins 0")
         if self.image_size % 16:
             raise ValueError(f"image_size must be a multiple of 16, got {self.image_size}")
         if not self.input_features:
@@ -104,8 +118,10 @@ class ExecutorConfig(PreTrainedConfig):
         return None
 
     @property
-    def action_delta_indices(self) -> None:
-        return None
+    def action_delta_indices(self) -> list[int] | None:
+        """With chunking, LeRobot's datasets hand each frame its next actions (and
+        ``action_is_pad`` past the episode's end), as they do for ACT."""
+        return list(range(self.chunk_size)) if self.chunk_size > 1 else None
 
     @property
     def reward_delta_indices(self) -> None:

@@ -65,5 +65,7 @@ class ExecutorEnsemble(nn.Module):
                          self._grip_generator if self.config.grip_sampling else None)
 
     def reset(self) -> None:
-        """Start an episode: re-seed the grip draws."""
+        """Start an episode: re-seed the grip draws and reset the members (their chunks)."""
         self._grip_generator.manual_seed(0)
+        for member in self.members:
+            member.reset()

@@ -36,10 +36,12 @@ def with_grip(velocity: torch.Tensor, close_probability: torch.Tensor,
 
 class ExecutorPolicy(PreTrainedPolicy):
     """Behaviour-cloned executor: tanh velocities (MSE), an open/close grip (BCE) and, with
-    ``yaw_bins``, the wrist yaw rate as a class too (cross-entropy on two-hot labels).
+    ``yaw_bins``, the wrist yaw rate as a class too (cross-entropy on two-hot labels); with
+    ``chunk_size`` K > 1, the same for each of the next K actions.
 
     Batches follow LeRobot's convention: ``observation.images.<camera>`` float (B, 3, H, W) in
-    [0, 1] (uint8 is accepted too), ``observation.state`` (B, S), ``action`` (B, 5).
+    [0, 1] (uint8 is accepted too), ``observation.state`` (B, S), ``action`` (B, 5), or with
+    chunking (B, K, 5) and ``action_is_pad`` (B, K) where the episode ended before.
     State normalisation statistics are buffers, saved in ``model.safetensors``.
     """
 
@@ -56,11 +58,14 @@ class ExecutorPolicy(PreTrainedPolicy):
         super().__init__(config)
         self.net = StudentNet(len(config.cameras), config.image_size, config.state_dim,
                               config.channels, config.embedding_dim, config.hidden_dim,
-                              config.yaw_bins)
+                              config.yaw_bins, config.chunk_size)
         self.register_buffer("state_mean", torch.zeros(config.state_dim))
         self.register_buffer("state_std", torch.ones(config.state_dim))
         self._grip_generator = torch.Generator().manual_seed(0)
         self._shift_generator = torch.Generator().manual_seed(0)
+        self._chunks: list[tuple[torch.Tensor, torch.Tensor]] = []
+        """The last ``chunk_size`` steps' predicted chunks (velocities, close probabilities),
+        oldest first: the temporal ensemble of the current step."""
         if dataset_stats and "observation.state" in dataset_stats:
             self.set_state_stats(dataset_stats["observation.state"]["mean"],
                                  dataset_stats["observation.state"]["std"])
@@ -97,23 +102,51 @@ class ExecutorPolicy(PreTrainedPolicy):
         images, state = self._inputs(batch)
         if self.training:
             images = random_shift(images, self.config.train_shift, self._shift_generator)
-        velocity, grip_logit, yaw_logits = self.net.heads(images, state)
+        velocity, grip_logit, yaw_logits = self.net.chunk_heads(images, state)
         action = batch["action"].float()
-        mse = F.mse_loss(velocity, action[:, :4])
-        bce = F.binary_cross_entropy_with_logits(grip_logit, (action[:, 4] > 0).float())
+        action = action.unsqueeze(1) if action.dim() == 2 else action
+        k = self.config.chunk_size
+        if action.shape[1] != k:
+            raise ValueError(f"the {self.name} policy predicts {k} action(s) a frame, the batch "
+                             f"gives {action.shape[1]}: train it on each frame's next {k} "
+                             "actions (de-distill train does; in LeRobot, the config's "
+                             "action_delta_indices)")
+        pad = batch.get("action_is_pad")
+        valid = torch.ones(action.shape[:2], device=action.device) if pad is None \
+            else (~pad.bool()).float()
+        n = valid.sum()
+        mse = (((velocity - action[..., :4]) ** 2).mean(-1) * valid).sum() / n
+        bce = (F.binary_cross_entropy_with_logits(grip_logit, (action[..., 4] > 0).float(),
+                                                  reduction="none") * valid).sum() / n
         loss, parts = mse + 0.1 * bce, {"mse": mse.item(), "grip_bce": bce.item()}
         if self.config.yaw_bins:
-            labels = two_hot(action[:, 3], self.config.yaw_bins)
+            labels = two_hot(action[:, 0, 3], self.config.yaw_bins)
             yaw_ce = -(labels * F.log_softmax(yaw_logits, dim=1)).sum(1).mean()
             loss, parts["yaw_ce"] = loss + 0.1 * yaw_ce, yaw_ce.item()
         return loss, parts
 
     @torch.no_grad()
     def predict(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
-        """What the policy would do before the grip is decided: velocities (B, 4) and the
-        probability (B,) that the gripper should close."""
-        velocity, grip_logit = self.net(*self._inputs(batch))
-        return velocity, torch.sigmoid(grip_logit)
+        """What the policy does at this step before the grip is decided: velocities (B, 4)
+        and the probability (B,) that the gripper should close. With chunking, the temporal
+        ensemble of this and the last ``chunk_size - 1`` steps' chunks, so call it once a
+        step (``reset()`` starts an episode)."""
+        if self.config.chunk_size == 1:
+            velocity, grip_logit = self.net(*self._inputs(batch))
+            return velocity, torch.sigmoid(grip_logit)
+        velocity, grip_logit, _ = self.net.chunk_heads(*self._inputs(batch))
+        if self._chunks and self._chunks[-1][0].shape[0] != velocity.shape[0]:
+            self._chunks.clear()  # another batch of environments: a new ensemble
+        self._chunks = [*self._chunks, (velocity, torch.sigmoid(grip_logit))][
+            -self.config.chunk_size:]
+        n = len(self._chunks)  # chunk j (oldest first) was predicted n - 1 - j steps ago
+        weights = torch.exp(-self.config.chunk_decay * torch.arange(n, dtype=torch.float32))
+        weights = weights / weights.sum()
+        ensemble_velocity = sum(w * v[:, n - 1 - j] for j, (w, (v, _))
+                                in enumerate(zip(weights, self._chunks, strict=True)))
+        ensemble_close = sum(w * p[:, n - 1 - j] for j, (w, (_, p))
+                             in enumerate(zip(weights, self._chunks, strict=True)))
+        return ensemble_velocity, ensemble_close
 
     @torch.no_grad()
     def select_action(self, batch: dict, **kwargs) -> torch.Tensor:
@@ -125,8 +158,10 @@ class ExecutorPolicy(PreTrainedPolicy):
         return self.select_action(batch).unsqueeze(1)
 
     def reset(self) -> None:
-        """Start an episode: re-seed the grip draws (otherwise stateless between steps)."""
+        """Start an episode: re-seed the grip draws and forget the last chunks (otherwise
+        stateless between steps)."""
         self._grip_generator.manual_seed(0)
+        self._chunks = []
 
     def get_optim_params(self):
         return self.parameters()

@@ -91,6 +91,14 @@ def start_frame_weights(episode_lengths: list[int], frames: int, weight: float) 
     return torch.where(step < frames, weight, 1.0).double()
 
 
+def episode_ends(episode_lengths: list[list[int]]) -> torch.Tensor:
+    """Each frame's last frame of its episode, as an index into a frame cache holding the
+    datasets one after another, each episode after episode (``episode_lengths``: per dataset,
+    its episodes' lengths in order)."""
+    lengths = torch.tensor([n for dataset in episode_lengths for n in dataset], dtype=torch.long)
+    return torch.repeat_interleave(torch.cumsum(lengths, 0) - 1, lengths)
+
+
 class BatchSampler:
     """Frame indices of each training batch from a frame cache whose first frames are the
     datasets' (``lengths`` of them, in order): uniform over every frame the cache holds, or,

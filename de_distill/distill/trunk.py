@@ -38,13 +38,17 @@ class StudentNet(nn.Module):
     With ``yaw_bins`` > 0 the MLP also scores that many wrist-yaw-rate bins, and the yaw rate
     it acts with is the best-scoring bin's centre: a regressed yaw rate averages a turn the
     views leave uncertain down to a slow one, a classified one commits to a direction.
+    With ``chunk`` > 1 it also predicts the next ``chunk - 1`` steps' velocities and grips
+    (``chunk_heads``); ``heads`` and ``forward`` give the current step's, so whatever reads
+    one action a frame (PPO, self-imitation's rollouts) reads the same.
     """
 
     def __init__(self, cameras: int, image_size: int, state_dim: int, channels: tuple[int, ...],
-                 embedding_dim: int, hidden_dim: int, yaw_bins: int = 0) -> None:
+                 embedding_dim: int, hidden_dim: int, yaw_bins: int = 0, chunk: int = 1) -> None:
         super().__init__()
         self.cameras = cameras
         self.yaw_bins = yaw_bins
+        self.chunk = chunk
         self.channels_last = True
         """Run the convolutions on NHWC activations: the same numbers, ~1.8x faster forward
         and backward on CPU at these small widths (bench/train_speed.py compares)."""
@@ -59,7 +63,7 @@ class StudentNet(nn.Module):
         self.mlp = nn.Sequential(
             nn.Linear(embedding_dim * cameras + state_dim, hidden_dim), nn.ReLU(inplace=True),
             nn.Linear(hidden_dim, hidden_dim), nn.ReLU(inplace=True),
-            nn.Linear(hidden_dim, 5 + yaw_bins),
+            nn.Linear(hidden_dim, 5 * chunk + yaw_bins),
         )
         self.register_buffer("yaw_centres", yaw_bin_centres(yaw_bins), persistent=False)
 
@@ -75,12 +79,23 @@ class StudentNet(nn.Module):
         x = self.blocks(torch.relu(self.stem(x)))
         return self.project(x.flatten(1)).reshape(b, -1)
 
+    def chunk_heads(self, images: torch.Tensor, state: torch.Tensor
+                    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """What training fits: regressed velocities (B, chunk, 4) in [-1, 1], grip logits
+        (B, chunk) and yaw-rate bin scores (B, yaw_bins), empty without bins. The MLP's
+        outputs are laid out [velocities, grips, bins], so a chunk of 1 is the layout of
+        checkpoints from before chunking."""
+        out = self.mlp(torch.cat([self.embed(images), state], dim=1))
+        k = self.chunk
+        velocity = torch.tanh(out[:, :4 * k]).unflatten(1, (k, 4))
+        return velocity, out[:, 4 * k:5 * k], out[:, 5 * k:]
+
     def heads(self, images: torch.Tensor, state: torch.Tensor
               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """What training fits: regressed velocities (B, 4) in [-1, 1], grip logits (B,) and
-        yaw-rate bin scores (B, yaw_bins), empty without bins."""
-        out = self.mlp(torch.cat([self.embed(images), state], dim=1))
-        return torch.tanh(out[:, :4]), out[:, 4], out[:, 5:]
+        """The current step's part of ``chunk_heads``: velocities (B, 4), grip logits (B,)
+        and yaw-rate bin scores (B, yaw_bins)."""
+        velocity, grip_logit, yaw_logits = self.chunk_heads(images, state)
+        return velocity[:, 0], grip_logit[:, 0], yaw_logits
 
     def forward(self, images: torch.Tensor,
                 state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

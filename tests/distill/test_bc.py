@@ -296,3 +296,54 @@ def test_a_student_of_wrist_views_acts_without_a_recorded_wrist_image(source, tm
     with pytest.raises(ValueError, match="wrist camera moves with the hand"):
         colour.reset(StackTask())
     env.close()
+
+
+def test_chunk_size_trains_a_chunking_executor_that_acts_and_refuses_what_it_cannot(
+        views, tmp_path, capsys):
+    """``--chunk-size 4``: the network fits each frame's next four actions (its loss on them
+    falls) and keeps the size through --init-from; it acts in the simulator one action a
+    step; DAgger, classified yaw rates and fine-tuning refuse it in one line."""
+    from de_distill.distill.policy_teacher import StudentTeacher
+    from de_distill.distill.training_data import episode_ends
+    from de_distill.sim import RGBStackingEnv
+
+    flags = ["--dataset", str(views), "--batch-size", "32", "--eval-every", "0",
+             "--no-final-eval", "--chunk-size", "4"]
+    run = tmp_path / "chunked"
+    assert main(["train", *flags, "--out", str(run), "--steps", "60", "--lr", "3e-3"]) == 0
+    policy = load_policy(run / "last")
+    assert policy.config.chunk_size == 4 and policy.net.mlp[-1].out_features == 5 * 4
+    assert json.loads((run / "train_config.json").read_text())["chunk_size"] == 4
+    dataset = open_dataset(views)
+    cache = FrameCache.build(dataset, policy.config.cameras)
+    batch = frame_batch(cache, torch.arange(len(cache)), policy.config.cameras,
+                        episode_ends([list(dataset.meta.episodes["length"])]), 4)
+    fresh = ExecutorPolicy(policy.config, dataset_stats=dataset.meta.stats).eval()
+    with torch.no_grad():
+        assert policy.eval().forward(batch)[0] < 0.7 * fresh.forward(batch)[0]
+    kept = tmp_path / "kept"
+    assert main(["train", *flags[:-2], "--out", str(kept), "--steps", "1",
+                 "--init-from", str(run / "last")]) == 0
+    assert load_policy(kept / "last").config.chunk_size == 4
+    env = RGBStackingEnv(object_set="cubes")
+    obs, _ = env.reset(seed=1)
+    teacher = StudentTeacher(policy)
+    teacher.bind(env)
+    teacher.reset(StackTask())
+    for _ in range(5):
+        action = teacher.act(obs)
+        assert action.shape == (5,) and np.all(np.abs(action[:4]) <= 1)
+        obs = env.step(action)[0]
+    assert len(policy._chunks) == 4
+    env.close()
+    capsys.readouterr()
+    for name, more, message in (
+            ("dagger", ["--dagger-rounds", "1"], "--chunk-size with --dagger-rounds"),
+            ("yaw", ["--yaw-bins", "5"], "yaw_bins classify the current yaw rate only")):
+        assert main(["train", *flags, "--out", str(tmp_path / name), *more]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / name).exists()
+    assert main(["finetune", "--policy", str(run / "last"), "--out", str(tmp_path / "ft")]) == 2
+    assert "predicts chunks of 4 actions" in capsys.readouterr().err
+    assert not (tmp_path / "ft").exists()

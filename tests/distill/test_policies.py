@@ -214,3 +214,66 @@ def test_yaw_bins_travel_with_the_checkpoint_and_are_checked(tmp_path):
     assert set(again.select_action(batch)[:, 3].tolist()) <= set(yaw_bin_centres(7).tolist())
     with pytest.raises(ValueError, match="yaw_bins must be 0 or odd"):
         ExecutorConfig(yaw_bins=4)
+
+
+def test_a_chunking_policy_acts_with_the_temporal_ensemble_of_its_chunks():
+    """Constant input, so every step predicts the same chunk c (K=3): the action at step t
+    averages c[t], c[t-1], ... c[0] from the chunks of steps 0..t (at most K), oldest weighted
+    exp(0), the next exp(-m), ...; reset() starts over."""
+    m = 0.5
+    policy = ExecutorPolicy(ExecutorConfig(chunk_size=3, chunk_decay=m, grip_sampling=False))
+    policy.eval()
+    batch = _batch(2)
+    velocity, grip_logit, _ = policy.net.chunk_heads(*policy._inputs(batch))
+    close = torch.sigmoid(grip_logit)
+    w = torch.exp(-m * torch.arange(3.0))
+
+    def ensemble(t: int) -> tuple[torch.Tensor, torch.Tensor]:
+        n = min(t + 1, 3)  # chunk j (oldest first) gives its step n - 1 - j
+        weights = w[:n] / w[:n].sum()
+        return (sum(weights[j] * velocity[:, n - 1 - j] for j in range(n)),
+                sum(weights[j] * close[:, n - 1 - j] for j in range(n)))
+
+    for t in range(5):
+        got_velocity, got_close = policy.predict(batch)
+        want_velocity, want_close = ensemble(t)
+        torch.testing.assert_close(got_velocity, want_velocity)
+        torch.testing.assert_close(got_close, want_close)
+    assert not torch.allclose(ensemble(0)[0], ensemble(4)[0])
+    policy.reset()
+    torch.testing.assert_close(policy.predict(batch)[0], velocity[:, 0])
+    action = policy.select_action(batch)
+    assert action.shape == (2, 5) and set(action[:, 4].tolist()) <= {-1.0, 1.0}
+
+
+def test_a_chunking_policy_fits_its_future_actions_but_not_the_padding():
+    torch.manual_seed(0)
+    policy = ExecutorPolicy(ExecutorConfig(chunk_size=4, train_shift=0))
+    batch = _batch(3)
+    batch["action"] = torch.rand(3, 4, 5) * 2 - 1
+    batch["action_is_pad"] = torch.tensor([[False, False, True, True]] * 3)
+    loss, parts = policy.forward(batch)
+    garbage = dict(batch, action=batch["action"].clone())
+    garbage["action"][:, 2:] = 5.0  # what the padding holds does not matter
+    torch.testing.assert_close(policy.forward(garbage)[0], loss)
+    garbage["action"][:, 1] = 5.0  # a real future action does
+    assert policy.forward(garbage)[0].item() > loss.item() + 1
+    with pytest.raises(ValueError, match="predicts 4 action"):
+        policy.forward(_batch(3))  # one action a frame
+    with pytest.raises(ValueError, match="chunk_size must be at least 1"):
+        ExecutorConfig(chunk_size=0)
+    with pytest.raises(ValueError, match="yaw_bins classify the current yaw rate only"):
+        ExecutorConfig(chunk_size=4, yaw_bins=5)
+
+
+def test_without_chunking_the_loss_is_the_per_frame_one_of_earlier_checkpoints():
+    torch.manual_seed(0)
+    policy = ExecutorPolicy(ExecutorConfig(train_shift=0))
+    batch = _batch(5)
+    velocity, grip_logit, _ = policy.net.heads(*policy._inputs(batch))
+    action = batch["action"]
+    want = torch.nn.functional.mse_loss(velocity, action[:, :4]) + \
+        0.1 * torch.nn.functional.binary_cross_entropy_with_logits(grip_logit,
+                                                                   (action[:, 4] > 0).float())
+    torch.testing.assert_close(policy.forward(batch)[0], want)
+    assert policy.net.mlp[-1].out_features == 5 and policy.config.action_delta_indices is None

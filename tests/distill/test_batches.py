@@ -1,0 +1,42 @@
+import torch
+from lerobot.datasets.factory import resolve_delta_timestamps
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from de_distill.datasets.features import ACTION
+from de_distill.datasets.reading import open_dataset
+from de_distill.distill import ExecutorConfig
+from de_distill.distill.batches import frame_batch
+from de_distill.distill.frame_cache import FrameCache
+from de_distill.distill.training_data import episode_ends
+
+
+def test_episode_ends_point_every_frame_at_its_episodes_last_frame():
+    # two datasets one after another in the cache: episodes of 3 and 2 frames, then one of 2
+    assert episode_ends([[3, 2], [2]]).tolist() == [2, 2, 2, 4, 4, 6, 6]
+
+
+def test_chunk_targets_are_the_next_actions_lerobot_gives_with_the_configs_delta_indices(views):
+    """Every frame's chunk of actions, as the trainer draws it from the frame cache, equals what
+    LeRobot's own dataset returns for the config's ``action_delta_indices`` (lerobot-train's
+    batches): the next actions within the episode, padded with its last one and flagged in
+    ``action_is_pad`` past its end."""
+    chunk = 6
+    config = ExecutorConfig(chunk_size=chunk)
+    dataset = open_dataset(views)
+    lengths = list(dataset.meta.episodes["length"])
+    cache = FrameCache.build(dataset, config.cameras)
+    every = torch.arange(len(cache))
+    batch = frame_batch(cache, every, config.cameras, episode_ends([lengths]), chunk)
+    assert batch[ACTION].shape == (len(cache), chunk, 5)
+    lerobot = LeRobotDataset(dataset.repo_id, root=views, video_backend="pyav",
+                             delta_timestamps=resolve_delta_timestamps(config, dataset.meta))
+    for i in every.tolist():
+        item = lerobot[i]
+        torch.testing.assert_close(batch[ACTION][i], item[ACTION])
+        assert batch["action_is_pad"][i].tolist() == item["action_is_pad"].tolist()
+    # the last frame of each episode has only itself ahead; the one before its end, two
+    last = torch.cumsum(torch.tensor(lengths), 0) - 1
+    assert batch["action_is_pad"][last].sum(1).tolist() == [chunk - 1] * len(lengths)
+    assert batch["action_is_pad"][last - 1].sum(1).tolist() == [chunk - 2] * len(lengths)
+    # one action a frame without chunking, as before
+    assert frame_batch(cache, every, config.cameras)[ACTION].shape == (len(cache), 5)
