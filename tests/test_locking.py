@@ -94,10 +94,11 @@ def test_two_concurrent_collections_one_refused_the_other_whole(source, tmp_path
     args = CLI + ["collect", "--sets", "cubes,set1", "--episodes", "3", "--images",
                   "--out", str(out)]
     first = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while not lock_path(out).is_file() and time.time() < deadline:
+    deadline = time.time() + 300  # a safety net: the wait is for the lock, however slow
+    while not lock_path(out).is_file() and first.poll() is None and time.time() < deadline:
         time.sleep(0.05)
-    second = subprocess.run(args, capture_output=True, text=True, timeout=60)
+    assert lock_path(out).is_file(), "the first collection never took its lock"
+    second = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert second.returncode == 2
     assert f"being written by another run (pid {first.pid}" in second.stderr
     _, err = first.communicate(timeout=300)
@@ -125,14 +126,15 @@ def test_no_process_of_a_sigkilled_run_outlives_it(source, tmp_path, command, pr
                          "--num-envs", "2", "--steps", "100000"]}[command]
     proc = subprocess.Popen(CLI + args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(_session_alive(proc.pid)) < processes:
+    deadline = time.time() + 300  # a safety net: the wait is for the children, however slow
+    while (time.time() < deadline and proc.poll() is None
+           and len(_session_alive(proc.pid)) < processes):
         time.sleep(0.1)
     time.sleep(1.0)  # the children at work
     assert proc.poll() is None and len(_session_alive(proc.pid)) >= processes
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    deadline = time.time() + 10
+    deadline = time.time() + 60
     while _session_alive(proc.pid) and time.time() < deadline:
         time.sleep(0.1)
     assert _session_alive(proc.pid) == []

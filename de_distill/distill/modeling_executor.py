@@ -154,8 +154,14 @@ class ExecutorPolicy(PreTrainedPolicy):
         return with_grip(velocity, close_probability,
                          self._grip_generator if self.config.grip_sampling else None)
 
+    @torch.no_grad()
     def predict_action_chunk(self, batch: dict, **kwargs) -> torch.Tensor:
-        return self.select_action(batch).unsqueeze(1)
+        """The next ``chunk_size`` actions (B, K, 5) from this frame alone, grips thresholded
+        (without chunking: ``select_action``'s one)."""
+        if self.config.chunk_size == 1:
+            return self.select_action(batch).unsqueeze(1)
+        velocity, grip_logit, _ = self.net.chunk_heads(*self._inputs(batch))
+        return torch.cat([velocity, torch.where(grip_logit > 0, 1.0, -1.0).unsqueeze(-1)], -1)
 
     def reset(self) -> None:
         """Start an episode: re-seed the grip draws and forget the last chunks (otherwise

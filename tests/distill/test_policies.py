@@ -244,6 +244,10 @@ def test_a_chunking_policy_acts_with_the_temporal_ensemble_of_its_chunks():
     torch.testing.assert_close(policy.predict(batch)[0], velocity[:, 0])
     action = policy.select_action(batch)
     assert action.shape == (2, 5) and set(action[:, 4].tolist()) <= {-1.0, 1.0}
+    chunk = policy.predict_action_chunk(batch)  # LeRobot's chunk API: this frame's, raw
+    assert chunk.shape == (2, 3, 5)
+    torch.testing.assert_close(chunk[..., :4], velocity)
+    assert torch.equal(chunk[..., 4] > 0, grip_logit > 0)
 
 
 def test_a_chunking_policy_fits_its_future_actions_but_not_the_padding():
