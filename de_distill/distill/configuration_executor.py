@@ -41,7 +41,8 @@ class ExecutorConfig(PreTrainedConfig):
     1: the current action only. Checkpoints saved before this field existed load with 1."""
     chunk_decay: float = 0.01
     """Temporal ensemble weights ``exp(-chunk_decay * i)``, ``i`` = 0 for the oldest chunk
-    covering the step (ACT's m): 0 averages the chunks alike, larger favours the oldest."""
+    covering the step (ACT's m): 0 averages the chunks alike, positive favours the oldest,
+    negative the newest (very negative: the current frame's first action alone)."""
     representation: str = "mask+edge"
     """Dispatcher representation the executor was trained on (``rgb``: no dispatcher)."""
     backend: str = "sim"

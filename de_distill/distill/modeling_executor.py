@@ -140,8 +140,9 @@ class ExecutorPolicy(PreTrainedPolicy):
         self._chunks = [*self._chunks, (velocity, torch.sigmoid(grip_logit))][
             -self.config.chunk_size:]
         n = len(self._chunks)  # chunk j (oldest first) was predicted n - 1 - j steps ago
-        weights = torch.exp(-self.config.chunk_decay * torch.arange(n, dtype=torch.float32))
-        weights = weights / weights.sum()
+        # exp(-m i) normalised, as a softmax: no overflow however negative m is
+        weights = torch.softmax(-self.config.chunk_decay * torch.arange(n, dtype=torch.float32),
+                                0)
         ensemble_velocity = sum(w * v[:, n - 1 - j] for j, (w, (v, _))
                                 in enumerate(zip(weights, self._chunks, strict=True)))
         ensemble_close = sum(w * p[:, n - 1 - j] for j, (w, (_, p))

@@ -244,6 +244,9 @@ def test_a_chunking_policy_acts_with_the_temporal_ensemble_of_its_chunks():
     torch.testing.assert_close(policy.predict(batch)[0], velocity[:, 0])
     action = policy.select_action(batch)
     assert action.shape == (2, 5) and set(action[:, 4].tolist()) <= {-1.0, 1.0}
+    policy.config.chunk_decay = -100.0  # the newest chunk alone: this frame's first action
+    for _ in range(4):
+        torch.testing.assert_close(policy.predict(batch)[0], velocity[:, 0])
     chunk = policy.predict_action_chunk(batch)  # LeRobot's chunk API: this frame's, raw
     assert chunk.shape == (2, 3, 5)
     torch.testing.assert_close(chunk[..., :4], velocity)
