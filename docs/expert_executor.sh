@@ -3,6 +3,7 @@
 # expert's episodes alone - single stacks (most of them on sets 1-3, whose tall and sloped
 # shapes the other routes stack worst), onto a tower, beside a tower and from released starts,
 # on cubes and sets 1-5 - rendered through the dispatcher; no teacher or student rollouts.
+# The executor predicts each frame's next 10 actions (--chunk-size 10; README: *Action chunks*).
 # Then the programs' own later calls by the expert (green onto the red-on-blue tower, green on
 # magenta beside it, red-on-blue among four objects on sets 1-3) and 3000 more steps on all.
 # Every finished stage is skipped on a re-run.
@@ -37,7 +38,7 @@ for d in s13 one_a one_b cubes onto beside rel_a rel_b; do ren $d; done
 D=(s13_views one_a_views one_b_views cubes_views onto_views beside_views rel_a_views rel_b_views)
 stage train
 [ -e executor.done ] || { $DD train --out executor --dataset "${D[@]}" --steps 8000 \
-  --batch-size 128 --eval-every 0 --no-final-eval; touch executor.done; }
+  --batch-size 128 --chunk-size 10 --eval-every 0 --no-final-eval; touch executor.done; }
 
 stage "red-on-blue among four objects on sets 1-3, and the programs' later calls from released starts"
 col four13_eps --task red-on-blue --condition four-objects --sets set1,set2,set3 --episodes 200 --seed 13000
