@@ -32,11 +32,14 @@ def _lerobot(command: str, *flags: str, cwd: Path) -> subprocess.CompletedProces
 
 
 @pytest.mark.slow
-def test_lerobot_train_trains_our_executor_and_de_distill_runs_the_result(source, tmp_path):
+@pytest.mark.parametrize("chunk", [1, 4])
+def test_lerobot_train_trains_our_executor_and_de_distill_runs_the_result(source, tmp_path,
+                                                                          chunk):
     """``lerobot-train --policy.type=de_executor`` on silhouette views: the policy takes the
     views' dispatcher settings and state statistics from the dataset, saves its processors
     (the dispatcher step calibrated for silhouettes) and loads as ``checkpoint:`` in
-    ``de-distill eval``."""
+    ``de-distill eval``; with ``--policy.chunk_size`` LeRobot's dataset hands it each frame's
+    next actions (its ``action_delta_indices``)."""
     views = render_dataset(RenderConfig(input=str(source), out=str(tmp_path / "views"),
                                         edges="silhouette"), progress=False)
     out = tmp_path / "train"
@@ -44,10 +47,11 @@ def test_lerobot_train_trains_our_executor_and_de_distill_runs_the_result(source
                     f"--dataset.root={views}", "--policy.push_to_hub=false",
                     "--policy.device=cpu", "--steps=4", "--batch_size=4", "--num_workers=0",
                     "--save_freq=4", "--log_freq=1", f"--output_dir={out}",
-                    "--wandb.enable=false", cwd=tmp_path)
+                    "--wandb.enable=false", f"--policy.chunk_size={chunk}", cwd=tmp_path)
     assert done.returncode == 0, done.stderr[-2000:]
     model = out / "checkpoints" / "last" / "pretrained_model"
     policy = load_policy(model)
+    assert policy.config.chunk_size == chunk and policy.net.mlp[-1].out_features == 5 * chunk
     assert (policy.config.representation, policy.config.edge_method,
             policy.config.backend) == ("mask+edge", "silhouette", "sim")
     stats = open_dataset(views).meta.stats["observation.state"]
