@@ -63,9 +63,9 @@ class ExecutorPolicy(PreTrainedPolicy):
         self.register_buffer("state_std", torch.ones(config.state_dim))
         self._grip_generator = torch.Generator().manual_seed(0)
         self._shift_generator = torch.Generator().manual_seed(0)
-        self._chunks: list[tuple[torch.Tensor, torch.Tensor]] = []
-        """The last ``chunk_size`` steps' predicted chunks (velocities, close probabilities),
-        oldest first: the temporal ensemble of the current step."""
+        self._chunks: list[torch.Tensor] = []
+        """The last ``chunk_size`` steps' predicted chunks (B, K, 5: velocities, close
+        probability), oldest first: the temporal ensemble of the current step."""
         if dataset_stats and "observation.state" in dataset_stats:
             self.set_state_stats(dataset_stats["observation.state"]["mean"],
                                  dataset_stats["observation.state"]["std"])
@@ -135,19 +135,17 @@ class ExecutorPolicy(PreTrainedPolicy):
             velocity, grip_logit = self.net(*self._inputs(batch))
             return velocity, torch.sigmoid(grip_logit)
         velocity, grip_logit, _ = self.net.chunk_heads(*self._inputs(batch))
-        if self._chunks and self._chunks[-1][0].shape[0] != velocity.shape[0]:
+        chunk = torch.cat([velocity, torch.sigmoid(grip_logit).unsqueeze(-1)], -1)  # (B, K, 5)
+        if self._chunks and self._chunks[-1].shape[0] != chunk.shape[0]:
             self._chunks.clear()  # another batch of environments: a new ensemble
-        self._chunks = [*self._chunks, (velocity, torch.sigmoid(grip_logit))][
-            -self.config.chunk_size:]
+        self._chunks = [*self._chunks, chunk][-self.config.chunk_size:]
         n = len(self._chunks)  # chunk j (oldest first) was predicted n - 1 - j steps ago
         # exp(-m i) normalised, as a softmax: no overflow however negative m is
         weights = torch.softmax(-self.config.chunk_decay * torch.arange(n, dtype=torch.float32),
                                 0)
-        ensemble_velocity = sum(w * v[:, n - 1 - j] for j, (w, (v, _))
-                                in enumerate(zip(weights, self._chunks, strict=True)))
-        ensemble_close = sum(w * p[:, n - 1 - j] for j, (w, (_, p))
-                             in enumerate(zip(weights, self._chunks, strict=True)))
-        return ensemble_velocity, ensemble_close
+        ensemble = sum(w * c[:, n - 1 - j] for j, (w, c) in enumerate(zip(weights, self._chunks,
+                                                                           strict=True)))
+        return ensemble[:, :4], ensemble[:, 4]
 
     @torch.no_grad()
     def select_action(self, batch: dict, **kwargs) -> torch.Tensor:
