@@ -190,9 +190,10 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         raise ValueError("--start-weight with --dagger-rounds: DAgger's frames would have no "
                          "weight; drop one of them")
     data = open_training_data([cfg.dataset, *cfg.more_datasets], cfg.arch)
+    episode_lengths = [list(ds.meta.episodes["length"]) for ds in data.datasets]
     frame_weights = None if cfg.start_weight == 1 else [
-        start_frame_weights(list(ds.meta.episodes["length"]), cfg.start_frames, cfg.start_weight)
-        for ds in data.datasets]
+        start_frame_weights(lengths, cfg.start_frames, cfg.start_weight)
+        for lengths in episode_lengths]
     sampler = BatchSampler([int(ds.meta.total_frames) for ds in data.datasets],
                            cfg.dataset_weights, frame_weights)
     settings = dict(data.settings)
@@ -224,8 +225,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     if cfg.chunk_size > 1 and cfg.dagger_rounds:
         raise ValueError("--chunk-size with --dagger-rounds: the relabelled frames are single "
                          "states with no next actions; drop one of them")
-    episode_end = episode_ends([list(ds.meta.episodes["length"]) for ds in data.datasets]) \
-        if cfg.chunk_size > 1 else None
+    episode_end = episode_ends(episode_lengths) if cfg.chunk_size > 1 else None
     optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total_steps = cfg.steps + cfg.dagger_rounds * cfg.dagger_steps
 
