@@ -145,7 +145,7 @@ class ExecutorPolicy(PreTrainedPolicy):
                                 0)
         ensemble = sum(w * c[:, n - 1 - j] for j, (w, c) in enumerate(zip(weights, self._chunks,
                                                                            strict=True)))
-        return ensemble[:, :4], ensemble[:, 4]
+        return ensemble[:, :-1], ensemble[:, -1]  # the layout of chunk above
 
     @torch.no_grad()
     def select_action(self, batch: dict, **kwargs) -> torch.Tensor:
