@@ -12,6 +12,7 @@ from de_distill.datasets.features import IMAGE_PREFIX, LEROBOT_COLUMNS, PHYSICS,
 from de_distill.datasets.reading import camera_frames, open_dataset, read_episode
 from de_distill.datasets.recording import BackgroundDatasetWriter, is_dataset, read_metadata
 from de_distill.dispatcher import Dispatcher, make_segmenter, parse_task
+from de_distill.dispatcher.dispatcher import reads_physics_only
 from de_distill.dispatcher.filters import AUTO_EDGES, check_edge_method
 from de_distill.dispatcher.representations import REPRESENTATIONS, check_representation
 from de_distill.dispatcher.segmentation import estimate_empty
@@ -87,7 +88,8 @@ class DatasetRenderer:
                              f"the foreground from the background; {cfg.backend} cannot")
         recorded_side = int(self.source.meta.features[IMAGE_PREFIX + self.cameras[0]]["shape"][0])
         self.size = cfg.image_size or recorded_side
-        if self.size != recorded_side and (cfg.backend != "sim" or self.edges != "silhouette"):
+        self.physics_only = reads_physics_only(cfg.backend, cfg.representation, self.edges)
+        if self.size != recorded_side and not self.physics_only:
             raise ValueError(f"--image-size {self.size} differs from the recorded "
                              f"{recorded_side}x{recorded_side} images: only --backend sim with "
                              f"silhouette edges renders views from the physics at another size "
@@ -132,10 +134,10 @@ class DatasetRenderer:
         if recorded:
             raise ValueError(f"--extra-cameras {','.join(recorded)}: {self.cfg.input} "
                              "recorded it already; name only cameras it lacks")
-        if self.cfg.backend != "sim" or self.edges != "silhouette":
+        if not self.physics_only:
             raise ValueError(f"--extra-cameras views cameras nobody recorded from the physics: "
-                             f"it needs --backend sim with silhouette edges, not "
-                             f"{self.cfg.backend} with {self.edges} edges")
+                             f"it needs --backend sim with silhouette edges (or no edge "
+                             f"channel), not {self.cfg.backend} with {self.edges} edges")
         return extra
 
     def _edge_method(self) -> str:

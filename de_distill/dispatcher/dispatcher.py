@@ -14,6 +14,14 @@ from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.scene import Scene
 
 
+def reads_physics_only(backend: str, representation: str, edge_method: str) -> bool:
+    """Whether views made so come from the physics alone (sim masks; silhouette edges or
+    none): then no camera image is read, and a camera nobody recorded, or at a size nobody
+    rendered, can be viewed."""
+    with_edges = REPRESENTATIONS[representation][1]
+    return backend == "sim" and (not with_edges or edge_method == "silhouette")
+
+
 class Dispatcher:
     """Parses the task once, then turns every frame into the executor's per-camera views."""
 
@@ -26,11 +34,9 @@ class Dispatcher:
 
     @property
     def reads_physics_only(self) -> bool:
-        """Whether the views come from the physics alone (sim masks; silhouette edges or
-        none): then no camera image is read, and a camera nobody recorded can be viewed."""
-        with_edges = REPRESENTATIONS[self.representation][1]
-        return self.segmenter.name == "sim" and (not with_edges
-                                                 or self.edge_method == "silhouette")
+        """Whether this dispatcher's views come from the physics alone
+        (:func:`reads_physics_only`)."""
+        return reads_physics_only(self.segmenter.name, self.representation, self.edge_method)
 
     def set_task(self, task: str | ExecutorCall) -> ExecutorCall:
         self.call = task if isinstance(task, ExecutorCall) else parse_task(task)

@@ -206,3 +206,9 @@ def test_a_camera_nobody_recorded_is_viewed_from_the_physics(recording, tmp_path
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1
     assert not is_dataset(tmp_path / "o")
+    masks_only = tmp_path / "wrist_masks"  # no edge channel: the edge method reads no image
+    assert main(["render", "--input", str(recording), "--out", str(masks_only), "--extra-cameras",
+                 WRIST_CAMERA, "--edges", "canny", "--representation", "mask"]) == 0
+    b = read_episode(_load(masks_only), 0)
+    assert b[camera_key(WRIST_CAMERA)][..., 0].any()
+    assert not b[camera_key(WRIST_CAMERA)][..., 2].any()

@@ -176,3 +176,12 @@ def test_the_colour_backend_keeps_walls_of_an_objects_colour_out_of_its_mask():
     with pytest.raises(ValueError, match="empty workspace for camera 'front_left'"):
         ColorSegmenter().segment_foreground(images, ["red"])
     scene.close()
+
+
+def test_only_sim_masks_with_silhouette_edges_or_none_read_the_physics_alone():
+    from de_distill.dispatcher.dispatcher import reads_physics_only
+
+    assert reads_physics_only("sim", "mask+edge", "silhouette")
+    assert reads_physics_only("sim", "mask", "canny")  # no edge channel: no image read
+    assert not reads_physics_only("sim", "mask+edge", "canny")
+    assert not reads_physics_only("color", "mask", "silhouette")
