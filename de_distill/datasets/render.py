@@ -92,8 +92,8 @@ class DatasetRenderer:
         if self.size != recorded_side and not self.physics_only:
             raise ValueError(f"--image-size {self.size} differs from the recorded "
                              f"{recorded_side}x{recorded_side} images: only --backend sim with "
-                             f"silhouette edges renders views from the physics at another size "
-                             f"(or leave --image-size out)")
+                             f"silhouette edges (or no edge channel) renders views from the "
+                             f"physics at another size (or leave --image-size out)")
         if self.size != recorded_side and self.size % 16:
             raise ValueError(f"--image-size must be a multiple of 16 (the executor halves it "
                              f"four times), got {self.size}")
