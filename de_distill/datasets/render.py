@@ -11,8 +11,7 @@ from tqdm import tqdm
 from de_distill.datasets.features import IMAGE_PREFIX, LEROBOT_COLUMNS, PHYSICS, camera_names
 from de_distill.datasets.reading import camera_frames, open_dataset, read_episode
 from de_distill.datasets.recording import BackgroundDatasetWriter, is_dataset, read_metadata
-from de_distill.dispatcher import Dispatcher, make_segmenter, parse_task
-from de_distill.dispatcher.dispatcher import reads_physics_only
+from de_distill.dispatcher import Dispatcher, make_segmenter, parse_task, reads_physics_only
 from de_distill.dispatcher.filters import AUTO_EDGES, check_edge_method
 from de_distill.dispatcher.representations import REPRESENTATIONS, check_representation
 from de_distill.dispatcher.segmentation import estimate_empty

@@ -7,7 +7,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from de_distill.dispatcher import Dispatcher, make_segmenter, scene_dispatcher
+from de_distill.dispatcher import (
+    Dispatcher,
+    make_segmenter,
+    reads_physics_only,
+    scene_dispatcher,
+)
 from de_distill.distill.ensemble import ExecutorEnsemble, parse_ensemble
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.sim.env import RGBStackingEnv
@@ -66,12 +71,13 @@ class StudentTeacher(Teacher):
         scene, cfg = self._env.scene, self.policy.config
         if scene.image_size == cfg.image_size:
             return scene
-        if self.backend != "sim" or cfg.edge_method != "silhouette":
+        if not reads_physics_only(self.backend, cfg.representation, cfg.edge_method):
             raise ValueError(f"this executor reads {cfg.image_size}x{cfg.image_size} views and "
                              f"the environment renders {scene.image_size}x{scene.image_size}: "
-                             f"only the sim backend with silhouette edges renders views at "
-                             f"another size: use checkpoint:PATH#sim, or an environment "
-                             f"made with image_size={cfg.image_size}")
+                             f"only views from the physics alone (the sim backend, with "
+                             f"silhouette edges or none) render at another size: use "
+                             f"checkpoint:PATH#sim, or an environment made with "
+                             f"image_size={cfg.image_size}")
         if self._view_scene is None or self._view_scene.layout != scene.layout:
             if self._view_scene is not None:
                 self._view_scene.close()
@@ -83,8 +89,9 @@ class StudentTeacher(Teacher):
         cameras = self.policy.config.cameras
         unseen = [c for c in cameras if c not in observation]
         if unseen and not (self.uses_dispatcher and self._dispatcher.reads_physics_only):
-            raise ValueError(f"the observation has no {', '.join(unseen)} image; only the sim "
-                             f"backend with silhouette edges views a camera from the physics: "
+            raise ValueError(f"the observation has no {', '.join(unseen)} image; only views "
+                             f"from the physics alone (the sim backend, with silhouette edges "
+                             f"or none) see a camera nobody recorded: "
                              f"use checkpoint:PATH#sim, or an environment with cameras="
                              f"{tuple(cameras)}")
         images = {c: observation[c] for c in cameras if c in observation}

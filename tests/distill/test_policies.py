@@ -172,6 +172,28 @@ def test_an_executor_of_larger_views_sees_them_rendered_from_the_physics():
         colour.reset(env.task)
 
 
+@pytest.mark.parametrize(("representation", "edge_method", "renders"),
+                         [("mask", "canny", True), ("mask+edge", "canny", False)])
+def test_the_size_rule_is_the_dispatchers_physics_only_rule(representation, edge_method,
+                                                            renders):
+    """An executor without an edge channel reads its views from the physics alone whatever its
+    edge method: another image size renders, as ``render --image-size`` makes it; with Canny
+    edges (read from the camera image) it is refused in one line."""
+    policy = ExecutorPolicy(ExecutorConfig(image_size=96, representation=representation,
+                                           edge_method=edge_method))
+    student, env = StudentTeacher(policy, "sim"), RGBStackingEnv(object_set="set1")
+    student.bind(env)
+    obs, _ = env.reset(seed=4, options={"task": "red-on-blue"})
+    if not renders:
+        with pytest.raises(ValueError, match="reads 96x96 views.*silhouette edges or none"):
+            student.reset(env.task)
+        return
+    student.reset(env.task)
+    seen = student.inputs(obs)
+    for cam in policy.config.cameras:
+        assert seen[cam].shape == (96, 96, 3) and seen[cam][..., 0].any()
+
+
 def test_two_hot_labels_sum_to_one_and_average_to_the_value():
     values = torch.tensor([-1.0, -0.55, 0.0, 0.3, 1.0])
     labels = two_hot(values, 5)
