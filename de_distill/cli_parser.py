@@ -136,6 +136,16 @@ def _positive(value: str) -> int:
     return n
 
 
+def _non_negative(value: str) -> int:
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not an integer") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"{value!r} must be 0 or more")
+    return n
+
+
 def _ray_address(value: str) -> str:
     value = value.strip()
     if value in ("local", "auto") or re.fullmatch(r"(ray://)?[\w.-]+:\d{1,5}", value):
@@ -418,6 +428,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="predict each frame's next K actions and act with the temporal "
                          "ensemble of the chunks covering each step, as ACT (default 1: the "
                          "current action only, or the --init-from checkpoint's)")
+    tr.add_argument("--shift", type=_non_negative, default=None, metavar="PX",
+                    help="random-shift augmentation: each sample's views move by up to PX "
+                         "pixels (default 3; 0: none)")
     tr.add_argument("--seed", type=int, default=0, help="seed of weights and batches")
     tr.add_argument("--mixed-precision", choices=MIXED_PRECISION, default="no",
                     help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX, slower "

@@ -39,6 +39,7 @@ def _not_float(v: str) -> bool:
 
 NOT_POSITIVE = st.one_of(TEXT.filter(_not_int), st.integers(max_value=0).map(str))
 NOT_INT = TEXT.filter(_not_int)
+NOT_NON_NEGATIVE = st.one_of(NOT_INT, st.integers(max_value=-1).map(str))
 NOT_FLOAT = TEXT.filter(_not_float)
 NOT_SETS = st.one_of(WORDS.filter(lambda v: v.strip() not in OBJECT_SETS),
                      st.just(""), st.just(",,"), st.just("cubes,set9"))
@@ -94,6 +95,7 @@ FLAGS = [
     ("train", "--seed", NOT_INT), ("train", "--init-from", NOT_CHECKPOINT),
     ("train", "--dataset-weights", NOT_POSITIVE_FLOAT),
     ("train", "--start-weight", NOT_POSITIVE_FLOAT), ("train", "--start-frames", NOT_POSITIVE),
+    ("train", "--shift", NOT_NON_NEGATIVE),
     ("finetune", "--pairs", NOT_PAIRS), ("finetune", "--sets", NOT_SETS),
     ("finetune", "--steps", NOT_POSITIVE), ("finetune", "--num-envs", NOT_POSITIVE),
     ("finetune", "--bc-coef", NOT_FLOAT), ("finetune", "--bc-grip-weight", NOT_FLOAT),

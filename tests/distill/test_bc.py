@@ -301,8 +301,9 @@ def test_a_student_of_wrist_views_acts_without_a_recorded_wrist_image(source, tm
 def test_chunk_size_trains_a_chunking_executor_that_acts_and_refuses_what_it_cannot(
         views, tmp_path, capsys):
     """``--chunk-size 4``: the network fits each frame's next four actions (its loss on them
-    falls) and keeps the size through --init-from; it acts in the simulator one action a
-    step; DAgger, classified yaw rates and fine-tuning refuse it in one line."""
+    falls) and keeps the size through --init-from, which takes a new --shift; it acts in the
+    simulator one action a step; DAgger, classified yaw rates and fine-tuning refuse it in one
+    line."""
     from de_distill.distill.policy_teacher import StudentTeacher
     from de_distill.distill.training_data import episode_ends
     from de_distill.sim import RGBStackingEnv
@@ -322,9 +323,10 @@ def test_chunk_size_trains_a_chunking_executor_that_acts_and_refuses_what_it_can
     with torch.no_grad():
         assert policy.eval().forward(batch)[0] < 0.7 * fresh.forward(batch)[0]
     kept = tmp_path / "kept"
-    assert main(["train", *flags[:-2], "--out", str(kept), "--steps", "1",
+    assert main(["train", *flags[:-2], "--out", str(kept), "--steps", "1", "--shift", "0",
                  "--init-from", str(run / "last")]) == 0
     assert load_policy(kept / "last").config.chunk_size == 4
+    assert (policy.config.train_shift, load_policy(kept / "last").config.train_shift) == (3, 0)
     env = RGBStackingEnv(object_set="cubes")
     obs, _ = env.reset(seed=1)
     teacher = StudentTeacher(policy)
