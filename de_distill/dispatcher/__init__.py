@@ -1,6 +1,11 @@
 """The dispatcher: task parsing, segmentation backends, mask/edge/pointer filters."""
 
-from de_distill.dispatcher.dispatcher import Dispatcher, reads_physics_only, scene_dispatcher
+from de_distill.dispatcher.dispatcher import (
+    Dispatcher,
+    moving_cameras_refused,
+    reads_physics_only,
+    scene_dispatcher,
+)
 from de_distill.dispatcher.parsing import ExecutorCall, TaskParseError, parse_task
 from de_distill.dispatcher.representations import REPRESENTATIONS, pack_view
 from de_distill.dispatcher.segmentation import (
@@ -13,6 +18,6 @@ from de_distill.dispatcher.segmentation import (
 
 __all__ = [
     "REPRESENTATIONS", "SEGMENTERS", "ColorSegmenter", "Dispatcher", "ExecutorCall", "Segmenter",
-    "SimSegmenter", "TaskParseError", "make_segmenter", "pack_view", "parse_task",
-    "reads_physics_only", "scene_dispatcher",
+    "SimSegmenter", "TaskParseError", "make_segmenter", "moving_cameras_refused", "pack_view",
+    "parse_task", "reads_physics_only", "scene_dispatcher",
 ]

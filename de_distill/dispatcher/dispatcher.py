@@ -59,6 +59,15 @@ class Dispatcher:
         return {cam: pack_view(self.representation, masks[cam], edges[cam]) for cam in images}
 
 
+def moving_cameras_refused(backend: str, edge_method: str,
+                           cameras: tuple[str, ...]) -> list[str]:
+    """The cameras a dispatcher of ``backend`` cannot view: the colour backend's silhouette
+    edges need each camera's image of the empty workspace, and a camera on the hand has none."""
+    if backend == "color" and edge_method == "silhouette":
+        return [c for c in cameras if c not in CAMERA_NAMES]
+    return []
+
+
 def scene_dispatcher(scene: Scene, backend: str, representation: str, edge_method: str,
                      cameras: tuple[str, ...]) -> Dispatcher:
     """The dispatcher of a policy acting in the simulator's ``scene``: the sim backend reads
@@ -67,11 +76,10 @@ def scene_dispatcher(scene: Scene, backend: str, representation: str, edge_metho
     if backend == "sim":
         return Dispatcher(make_segmenter("sim", scene=scene), representation, edge_method)
     kwargs = {}
+    if moving := moving_cameras_refused(backend, edge_method, cameras):
+        raise ValueError(f"the {', '.join(moving)} camera moves with the hand, and the color "
+                         f"backend's silhouette edges need a fixed camera's empty "
+                         f"workspace: use the sim backend (checkpoint:PATH#sim)")
     if backend == "color" and edge_method == "silhouette":
-        moving = [c for c in cameras if c not in CAMERA_NAMES]
-        if moving:
-            raise ValueError(f"the {', '.join(moving)} camera moves with the hand, and the color "
-                             f"backend's silhouette edges need a fixed camera's empty "
-                             f"workspace: use the sim backend (checkpoint:PATH#sim)")
         kwargs["empty"] = scene.render_empty(cameras)
     return Dispatcher(make_segmenter(backend, **kwargs), representation, edge_method)

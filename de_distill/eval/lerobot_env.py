@@ -21,11 +21,11 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
 from de_distill import LEROBOT_ENV_ID
-from de_distill.dispatcher import Dispatcher, scene_dispatcher
+from de_distill.dispatcher import Dispatcher, moving_cameras_refused, scene_dispatcher
 from de_distill.dispatcher.filters import check_edge_method
 from de_distill.dispatcher.representations import check_representation
 from de_distill.dispatcher.segmentation import SEGMENTERS
-from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.sim.arena import ALL_CAMERAS, CAMERA_NAMES
 from de_distill.sim.env import STATE_NAMES, RGBStackingEnv, check_condition
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.tasks import parse_task
@@ -122,7 +122,9 @@ class RGBStackingEnvConfig(EnvConfig):
     image_size: int = 64
     """Side of the square camera images."""
     cameras: list[str] = field(default_factory=lambda: list(CAMERA_NAMES))
-    """Cameras, each observed as ``pixels/<camera>`` (``observation.images.<camera>``)."""
+    """Cameras, each observed as ``pixels/<camera>`` (``observation.images.<camera>``): the
+    benchmark's three, and ``wrist``, the hand's (not the benchmark's; its views of the task
+    need the sim backend, or edges other than silhouette)."""
     episode_length: int = 400
     """Steps before an episode is cut off."""
     features: dict[str, PolicyFeature] = field(default_factory=dict)
@@ -134,9 +136,14 @@ class RGBStackingEnvConfig(EnvConfig):
         check_condition(self.condition)
         check_edge_method(self.edge_method)
         _check(self.representation, self.backend)
-        unknown = set(self.cameras) - set(CAMERA_NAMES)
+        unknown = set(self.cameras) - set(ALL_CAMERAS)
         if unknown or not self.cameras:
-            raise ValueError(f"cameras {self.cameras}: choose from {', '.join(CAMERA_NAMES)}")
+            raise ValueError(f"cameras {self.cameras}: choose from {', '.join(ALL_CAMERAS)}")
+        if self.representation != RGB and (moving := moving_cameras_refused(
+                self.backend, self.edge_method, tuple(self.cameras))):
+            raise ValueError(f"the {', '.join(moving)} camera moves with the hand, and the color "
+                             f"backend's silhouette edges need a fixed camera's empty "
+                             f"workspace: pass --env.backend=sim")
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(5,)),
             "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(STATE_NAMES),)),

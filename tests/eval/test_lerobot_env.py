@@ -59,20 +59,22 @@ def test_success_is_the_benchmarks_criterion_as_a_python_bool():
 
 
 def test_dispatcher_views_as_observations():
-    """``representation=mask+edge``: the pixels are the dispatcher's views of the task; the
-    state is the simulator's, from the same seed's initial state."""
+    """``representation=mask+edge``: the pixels are the dispatcher's views of the task, the
+    hand's camera's too; the state is the simulator's, from the same seed's initial state."""
+    cameras = ("front_left", "wrist")
     env = LeRobotStackingEnv(task="green-on-red", representation="mask+edge", backend="sim",
-                             cameras=("front_left",))
+                             cameras=cameras)
     obs, _ = env.reset(seed=3)
-    plain = RGBStackingEnv(cameras=("front_left",))
+    plain = RGBStackingEnv(cameras=cameras)
     raw, _ = plain.reset(seed=3, options={"task": StackTask("green", "red")})
-    dispatcher = scene_dispatcher(plain.scene, "sim", "mask+edge", "silhouette",
-                                  ("front_left",))
+    dispatcher = scene_dispatcher(plain.scene, "sim", "mask+edge", "silhouette", cameras)
     dispatcher.set_task("stack green on red")
-    views = dispatcher.views({"front_left": raw["front_left"]}, raw["physics"])
-    np.testing.assert_array_equal(obs["pixels"]["front_left"], views["front_left"])
+    views = dispatcher.views({c: raw[c] for c in cameras}, raw["physics"])
+    for cam in cameras:
+        np.testing.assert_array_equal(obs["pixels"][cam], views[cam])
+        assert obs["pixels"][cam][..., 2].any()  # the edge channel
+    assert not np.array_equal(obs["pixels"]["wrist"], obs["pixels"]["front_left"])
     np.testing.assert_array_equal(obs["agent_pos"], raw["state"])
-    assert obs["pixels"]["front_left"][..., 2].any()  # the edge channel
 
 
 @pytest.mark.parametrize("kwargs,message", [
@@ -81,6 +83,7 @@ def test_dispatcher_views_as_observations():
     ({"representation": "depth"}, "unknown representation"),
     ({"representation": "mask", "backend": "lidar"}, "unknown backend"),
     ({"cameras": ["top"]}, "choose from"),
+    ({"cameras": ["front_left", "wrist"], "representation": "mask+edge"}, "--env.backend=sim"),
 ])
 def test_bad_settings_are_one_clear_error(kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -90,8 +93,8 @@ def test_bad_settings_are_one_clear_error(kwargs, message):
 def test_config_features_follow_lerobots_conventions():
     from lerobot.envs.utils import env_to_policy_features
 
-    features = env_to_policy_features(RGBStackingEnvConfig(cameras=["front_left", "back_left"]))
+    features = env_to_policy_features(RGBStackingEnvConfig(cameras=["front_left", "wrist"]))
     assert {k: tuple(f.shape) for k, f in features.items()} == {
         "action": (5,), "observation.state": (8,),
         "observation.images.front_left": (3, 64, 64),
-        "observation.images.back_left": (3, 64, 64)}
+        "observation.images.wrist": (3, 64, 64)}
