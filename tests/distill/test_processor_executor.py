@@ -18,6 +18,7 @@ from de_distill.distill import ExecutorConfig, ExecutorPolicy
 from de_distill.distill.checkpoints import migrate_checkpoint, save_checkpoint
 from de_distill.distill.policy_teacher import load_policy
 from de_distill.sim import RGBStackingEnv, StackTask
+from de_distill.sim.arena import CAMERA_NAMES, WRIST_CAMERA
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import run_episode
 
@@ -113,6 +114,21 @@ def test_lerobot_eval_runs_a_de_distill_checkpoint_on_rgb_frames(student, tmp_pa
         _lerobot_eval_rewards(student, tmp_path / "views", "--env.representation=mask+edge",
                               "--env.backend=sim", "--env.edge_method=canny"),
         _our_rewards(f"checkpoint:{student}"), rtol=1e-5)
+
+
+@pytest.mark.slow
+def test_lerobot_eval_runs_an_executor_of_the_hands_camera(views, tmp_path):
+    """A four-camera executor (the benchmark's three and the wrist) in ``lerobot-eval
+    --env.cameras`` naming the wrist, the sim backend's views = our rollouts of it, which
+    view the wrist from the physics. Reward for reward, same seeds."""
+    path = tmp_path / "wrist" / "best"
+    config = ExecutorConfig(cameras=(*CAMERA_NAMES, WRIST_CAMERA), edge_method="silhouette")
+    save_checkpoint(path, ExecutorPolicy(config, dataset_stats=open_dataset(views).meta.stats))
+    cameras = ",".join(config.cameras)
+    np.testing.assert_allclose(
+        _lerobot_eval_rewards(path, tmp_path / "eval", "--env.representation=mask+edge",
+                              "--env.backend=sim", f"--env.cameras=[{cameras}]"),
+        _our_rewards(f"checkpoint:{path}"), rtol=1e-5)
 
 
 def test_migrate_adds_processors_and_leaves_the_weights(student, tmp_path):
