@@ -2,7 +2,7 @@
 
 from de_distill.dispatcher.dispatcher import (
     Dispatcher,
-    moving_cameras_refused,
+    check_fixed_cameras,
     reads_physics_only,
     scene_dispatcher,
 )
@@ -18,6 +18,6 @@ from de_distill.dispatcher.segmentation import (
 
 __all__ = [
     "REPRESENTATIONS", "SEGMENTERS", "ColorSegmenter", "Dispatcher", "ExecutorCall", "Segmenter",
-    "SimSegmenter", "TaskParseError", "make_segmenter", "moving_cameras_refused", "pack_view",
+    "SimSegmenter", "TaskParseError", "check_fixed_cameras", "make_segmenter", "pack_view",
     "parse_task", "reads_physics_only", "scene_dispatcher",
 ]

@@ -59,13 +59,20 @@ class Dispatcher:
         return {cam: pack_view(self.representation, masks[cam], edges[cam]) for cam in images}
 
 
-def moving_cameras_refused(backend: str, edge_method: str,
-                           cameras: tuple[str, ...]) -> list[str]:
-    """The cameras a dispatcher of ``backend`` cannot view: the colour backend's silhouette
-    edges need each camera's image of the empty workspace, and a camera on the hand has none."""
-    if backend == "color" and edge_method == "silhouette":
-        return [c for c in cameras if c not in CAMERA_NAMES]
-    return []
+def _needs_empty_workspace(backend: str, edge_method: str) -> bool:
+    """The colour backend's silhouette edges subtract each camera's empty-workspace image."""
+    return backend == "color" and edge_method == "silhouette"
+
+
+def check_fixed_cameras(backend: str, edge_method: str, cameras: tuple[str, ...],
+                        fix: str) -> None:
+    """Refuse, in one line ending with ``fix``, a camera on the hand where the views need an
+    empty-workspace image per camera: a moving camera has none."""
+    moving = [c for c in cameras if c not in CAMERA_NAMES]
+    if moving and _needs_empty_workspace(backend, edge_method):
+        raise ValueError(f"the {', '.join(moving)} camera moves with the hand, and the color "
+                         f"backend's silhouette edges need a fixed camera's empty "
+                         f"workspace: {fix}")
 
 
 def scene_dispatcher(scene: Scene, backend: str, representation: str, edge_method: str,
@@ -76,10 +83,8 @@ def scene_dispatcher(scene: Scene, backend: str, representation: str, edge_metho
     if backend == "sim":
         return Dispatcher(make_segmenter("sim", scene=scene), representation, edge_method)
     kwargs = {}
-    if moving := moving_cameras_refused(backend, edge_method, cameras):
-        raise ValueError(f"the {', '.join(moving)} camera moves with the hand, and the color "
-                         f"backend's silhouette edges need a fixed camera's empty "
-                         f"workspace: use the sim backend (checkpoint:PATH#sim)")
-    if backend == "color" and edge_method == "silhouette":
+    check_fixed_cameras(backend, edge_method, cameras,
+                        "use the sim backend (checkpoint:PATH#sim)")
+    if _needs_empty_workspace(backend, edge_method):
         kwargs["empty"] = scene.render_empty(cameras)
     return Dispatcher(make_segmenter(backend, **kwargs), representation, edge_method)

@@ -21,7 +21,7 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
 from de_distill import LEROBOT_ENV_ID
-from de_distill.dispatcher import Dispatcher, moving_cameras_refused, scene_dispatcher
+from de_distill.dispatcher import Dispatcher, check_fixed_cameras, scene_dispatcher
 from de_distill.dispatcher.filters import check_edge_method
 from de_distill.dispatcher.representations import check_representation
 from de_distill.dispatcher.segmentation import SEGMENTERS
@@ -139,11 +139,9 @@ class RGBStackingEnvConfig(EnvConfig):
         unknown = set(self.cameras) - set(ALL_CAMERAS)
         if unknown or not self.cameras:
             raise ValueError(f"cameras {self.cameras}: choose from {', '.join(ALL_CAMERAS)}")
-        if self.representation != RGB and (moving := moving_cameras_refused(
-                self.backend, self.edge_method, tuple(self.cameras))):
-            raise ValueError(f"the {', '.join(moving)} camera moves with the hand, and the color "
-                             f"backend's silhouette edges need a fixed camera's empty "
-                             f"workspace: pass --env.backend=sim")
+        if self.representation != RGB:
+            check_fixed_cameras(self.backend, self.edge_method, tuple(self.cameras),
+                                "pass --env.backend=sim")
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(5,)),
             "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(STATE_NAMES),)),
