@@ -37,8 +37,8 @@ def _not_float(v: str) -> bool:
     return False
 
 
-NOT_POSITIVE = st.one_of(TEXT.filter(_not_int), st.integers(max_value=0).map(str))
 NOT_INT = TEXT.filter(_not_int)
+NOT_POSITIVE = st.one_of(NOT_INT, st.integers(max_value=0).map(str))
 NOT_NON_NEGATIVE = st.one_of(NOT_INT, st.integers(max_value=-1).map(str))
 NOT_FLOAT = TEXT.filter(_not_float)
 NOT_SETS = st.one_of(WORDS.filter(lambda v: v.strip() not in OBJECT_SETS),
