@@ -7,11 +7,8 @@ tests/test_parallel.py.)
 import hashlib
 import json
 import os
-import resource
 import shutil
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -23,8 +20,7 @@ from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.datasets.recording import is_dataset, partial_path
 from de_distill.distill.policy_teacher import load_policy
-
-CLI = [sys.executable, "-m", "de_distill.cli"]
+from tests.cli_process import CliRun, run_cli
 
 
 def _episodes(root: Path) -> list[dict[str, np.ndarray]]:
@@ -41,14 +37,13 @@ def _assert_same_episodes(a: Path, b: Path) -> None:
 
 def _kill_when(args: list[str], ready, timeout: float = 300) -> None:
     """Run the CLI, SIGKILL its whole process group once ``ready()`` holds."""
-    proc = subprocess.Popen(CLI + args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    run = CliRun(args)
     deadline = time.time() + timeout
-    while not ready() and proc.poll() is None and time.time() < deadline:
+    while not ready() and run.poll() is None and time.time() < deadline:
         time.sleep(0.05)
-    assert proc.poll() is None, "the run ended before the fault could be injected"
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    assert run.poll() is None, "the run ended before the fault could be injected"
+    os.killpg(run.pid, signal.SIGKILL)
+    assert run.wait() == -signal.SIGKILL
 
 
 def _digest(root: Path) -> str:
@@ -100,13 +95,6 @@ def test_killed_eval_reuses_finished_cells(tmp_path):
     assert results[0] == results[1] and len(results[0]) == 6
 
 
-def _limited(max_file_bytes: int):
-    def apply() -> None:  # in the child: writes past the limit fail with EFBIG
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (max_file_bytes, max_file_bytes))
-    return apply
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("command", ["render", "collect"])
 def test_a_full_disk_fails_clearly_and_keeps_the_inputs(source, tmp_path, command):
@@ -114,12 +102,11 @@ def test_a_full_disk_fails_clearly_and_keeps_the_inputs(source, tmp_path, comman
     out = tmp_path / "out"
     args = (["render", "--input", str(source), "--out", str(out)] if command == "render" else
             ["collect", "--episodes", "3", "--out", str(out)])
-    proc = subprocess.run(CLI + args, capture_output=True, text=True,
-                          preexec_fn=_limited(300_000))
-    assert proc.returncode == 1
-    last = proc.stderr.strip().splitlines()[-1]
+    run = run_cli(args, stderr_to=tmp_path / "stderr", max_file_bytes=300_000)
+    assert run.poll() == 1
+    last = run.stderr().strip().splitlines()[-1]
     assert last.startswith(f"de-distill {command}: error: no room to write the output")
-    assert "Traceback" not in proc.stderr
+    assert "Traceback" not in run.stderr()
     assert not is_dataset(out) and _digest(source) == before
 
 

@@ -13,8 +13,9 @@ from de_distill.cli import main
 from de_distill.datasets.recording import is_dataset
 from de_distill.distill import ExecutorConfig, ExecutorPolicy
 from de_distill.locking import OutputBusyError, lock_path, output_lock
+from tests.cli_process import CliRun, run_cli
 from tests.processes import live_processes
-from tests.test_faults import CLI, _assert_same_episodes
+from tests.test_faults import _assert_same_episodes
 
 HOLD = ("import sys; from de_distill.locking import output_lock\n"
         "with output_lock(sys.argv[1], 'collect'):\n"
@@ -91,18 +92,16 @@ def test_two_concurrent_collections_one_refused_the_other_whole(source, tmp_path
     """The same command twice on one output: the second stops at once, the first finishes
     and equals a lone run (``source`` collects the same episodes alone)."""
     out = tmp_path / "expert"
-    args = CLI + ["collect", "--sets", "cubes,set1", "--episodes", "3", "--images",
-                  "--out", str(out)]
-    first = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    args = ["collect", "--sets", "cubes,set1", "--episodes", "3", "--images", "--out", str(out)]
+    first = CliRun(args, stderr_to=tmp_path / "first.err")
     deadline = time.time() + 300  # a safety net: the wait is for the lock, however slow
     while not lock_path(out).is_file() and first.poll() is None and time.time() < deadline:
         time.sleep(0.05)
     assert lock_path(out).is_file(), "the first collection never took its lock"
-    second = subprocess.run(args, capture_output=True, text=True, timeout=300)
-    assert second.returncode == 2
-    assert f"being written by another run (pid {first.pid}" in second.stderr
-    _, err = first.communicate(timeout=300)
-    assert first.returncode == 0, err[-2000:]
+    second = run_cli(args, stderr_to=tmp_path / "second.err")
+    assert second.poll() == 2
+    assert f"being written by another run (pid {first.pid}" in second.stderr()
+    assert first.wait() == 0, first.stderr()[-2000:]
     _assert_same_episodes(out, source)
 
 
@@ -124,18 +123,17 @@ def test_no_process_of_a_sigkilled_run_outlives_it(source, tmp_path, command, pr
             "render": ["render", "--input", str(source), "--out", str(out)],
             "finetune": ["finetune", "--algo", "ppo", "--policy", str(policy), "--out", str(out),
                          "--num-envs", "2", "--steps", "100000"]}[command]
-    proc = subprocess.Popen(CLI + args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    run = CliRun(args)
     deadline = time.time() + 300  # a safety net: the wait is for the children, however slow
-    while (time.time() < deadline and proc.poll() is None
-           and len(_session_alive(proc.pid)) < processes):
+    while (time.time() < deadline and run.poll() is None
+           and len(_session_alive(run.pid)) < processes):
         time.sleep(0.1)
     time.sleep(1.0)  # the children at work
-    assert proc.poll() is None and len(_session_alive(proc.pid)) >= processes
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    assert run.poll() is None and len(_session_alive(run.pid)) >= processes
+    os.kill(run.pid, signal.SIGKILL)
+    assert run.wait() == -signal.SIGKILL
     deadline = time.time() + 60
-    while _session_alive(proc.pid) and time.time() < deadline:
+    while _session_alive(run.pid) and time.time() < deadline:
         time.sleep(0.1)
-    assert _session_alive(proc.pid) == []
+    assert _session_alive(run.pid) == []
     assert not is_dataset(out)

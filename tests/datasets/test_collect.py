@@ -1,8 +1,6 @@
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -20,6 +18,7 @@ from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.starts import EpisodeStart, save_starts
 from de_distill.sim.task import is_stacked
 from de_distill.teachers import expert_action
+from tests.cli_process import CliRun
 
 PLUGINS = "plugin:tests.teachers.plugin_teachers"
 
@@ -77,15 +76,12 @@ def _staged(out: Path) -> int:
 @pytest.mark.slow
 def test_killed_collection_resumes_to_exactly_n_episodes(tmp_path, capsys):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "de_distill.cli", "collect", "--episodes", "5", "--out", str(out),
-           "--sets", "cubes,set2"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    run = CliRun(["collect", "--episodes", "5", "--out", str(out), "--sets", "cubes,set2"])
     deadline = time.time() + 120
     while _staged(out) < 2 and time.time() < deadline:
         time.sleep(0.1)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    os.killpg(run.pid, signal.SIGKILL)
+    assert run.wait() == -signal.SIGKILL
     staged = _staged(out)
     assert 2 <= staged < 5
     assert not is_dataset(out)  # nothing half-written where the dataset belongs
