@@ -111,7 +111,7 @@ def _session_alive(sid: int) -> list[int]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("command,processes", [("collect", 3), ("render", 2), ("finetune", 3)])
+@pytest.mark.parametrize("command,processes", [("collect", 3), ("render", 3), ("finetune", 3)])
 def test_no_process_of_a_sigkilled_run_outlives_it(source, tmp_path, command, processes):
     """SIGKILL of the main process alone: its children (collect's pool workers, render's
     dataset writer, fine-tuning's vector-env workers) die with it instead of writing on
