@@ -408,6 +408,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="student episodes the teacher relabels per round")
     tr.add_argument("--dagger-steps", type=_positive, default=1000,
                     help="optimiser steps after each round")
+    tr.add_argument("--dagger-max-steps", type=_positive, default=400,
+                    help="episode length of the DAgger rollouts")
     tr.add_argument("--dagger-stacked", type=_stacks, default=(),
                     help="stacks built into every second DAgger episode's start, TOP-on-BOTTOM "
                          "(a program's switch point: --dagger-stacked blue-on-green)")

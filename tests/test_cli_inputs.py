@@ -92,6 +92,7 @@ FLAGS = [
     ("train", "--lr", NOT_FLOAT), ("train", "--eval-every", NOT_INT),
     ("train", "--eval-episodes", NOT_POSITIVE), ("train", "--eval-sets", NOT_SETS),
     ("train", "--dagger-rounds", NOT_INT), ("train", "--dagger-steps", NOT_POSITIVE),
+    ("train", "--dagger-max-steps", NOT_POSITIVE),
     ("train", "--seed", NOT_INT), ("train", "--init-from", NOT_CHECKPOINT),
     ("train", "--dataset-weights", NOT_POSITIVE_FLOAT),
     ("train", "--start-weight", NOT_POSITIVE_FLOAT), ("train", "--start-frames", NOT_POSITIVE),

@@ -95,6 +95,8 @@ class TrainConfig:
     """Student episodes per DAgger round."""
     dagger_steps: int = 1000
     """Optimiser steps after each DAgger round."""
+    dagger_max_steps: int = 400
+    """Episode length of the DAgger rollouts (the benchmark's 400; shorter in tests)."""
     dagger_stacked: tuple[str, ...] = ()
     """Stacks built into the start of every second DAgger episode, TOP-on-BOTTOM in order (a
     program's switch point, as ``collect --stacked``): the teacher relabels what the student
@@ -304,7 +306,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             images, state, action, student_success = dagger_round(
                 policy, data.source.get("teacher", "scripted"), data.sets, task,
                 cfg.dagger_episodes, dagger_seed(dagger_done, rank, accelerator.num_processes),
-                stacked=cfg.dagger_stacked)
+                stacked=cfg.dagger_stacked, max_steps=cfg.dagger_max_steps)
             cache.add(images, state, action)
             round_file(dagger_done).parent.mkdir(parents=True, exist_ok=True)
             write_npz(round_file(dagger_done), {"images": images, "state": state,

@@ -12,16 +12,16 @@ from de_distill.teachers import make_teacher
 
 
 def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...],
-                 task: Task, episodes: int, seed: int,
-                 stacked: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                         float]:
-    """``episodes`` student episodes over ``sets`` (seeds from ``seed``): the student's views
-    uint8 (n, cams, H, W, 3), states and the teacher's actions, and the student's success
-    rate. Every second episode (the odd ones) starts with the ``stacked`` pairs built."""
+                 task: Task, episodes: int, seed: int, stacked: tuple[str, ...] = (),
+                 max_steps: int = 400) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """``episodes`` student episodes of at most ``max_steps`` over ``sets`` (seeds from
+    ``seed``): the student's views uint8 (n, cams, H, W, 3), states and the teacher's actions,
+    and the student's success rate. Every second episode (the odd ones) starts with the
+    ``stacked`` pairs built."""
     images, states, actions, wins = [], [], [], 0
     teacher = make_teacher(teacher_spec)
     for i in range(episodes):
-        env = RGBStackingEnv(object_set=sets[i % len(sets)])
+        env = RGBStackingEnv(object_set=sets[i % len(sets)], max_steps=max_steps)
         student = StudentTeacher(policy)
         for agent in (student, teacher):
             agent.bind(env)

@@ -125,7 +125,7 @@ def test_dagger_grows_the_dataset(views, tmp_path):
     run = tmp_path / "dagger"
     train(TrainConfig(dataset=str(views), out=str(run), steps=20, batch_size=16,
                       eval_every=0, eval_episodes=1, eval_max_steps=30, dagger_rounds=1,
-                      dagger_episodes=1,
+                      dagger_episodes=1, dagger_max_steps=30,
                       dagger_steps=10), progress=False)
     events = {}
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -142,10 +142,10 @@ def test_dagger_grows_the_dataset(views, tmp_path):
     round0 = run / "dagger" / "round_0_rank0.npz"
     kept = round0.read_bytes()
     with np.load(round0) as saved:
-        assert len(saved["action"]) == events["dagger/frames"][0] - total
+        assert len(saved["action"]) == events["dagger/frames"][0] - total == 30  # one episode
     train(TrainConfig(dataset=str(views), out=str(run), steps=20, batch_size=16,
                       eval_every=0, eval_episodes=1, eval_max_steps=30, dagger_rounds=2,
-                      dagger_episodes=1,
+                      dagger_episodes=1, dagger_max_steps=30,
                       dagger_steps=10, resume=True), progress=False)
     assert round0.read_bytes() == kept and (run / "dagger" / "round_1_rank0.npz").is_file()
     assert _history(run)["step"] == 40
@@ -184,8 +184,8 @@ def test_dagger_stacked_starts_every_second_episode_at_the_switch_point(views, t
     STARTS.clear()
     images, _, actions, _ = dagger_round(policy, "plugin:tests.distill.test_bc:make_start_recorder",
                                          ("cubes",), StackTask("red", "blue"), 2, seed=0,
-                                         stacked=("blue-on-green",))
-    assert STARTS == [False, True] and len(images) == len(actions) > 0
+                                         stacked=("blue-on-green",), max_steps=20)
+    assert STARTS == [False, True] and len(images) == len(actions) == 2 * 20
     assert main(["train", "--dataset", str(views), "--out", str(tmp_path / "bad"),
                  "--dagger-rounds", "1", "--dagger-stacked", "magenta-on-green"]) == 2
     assert not (tmp_path / "bad").exists()
