@@ -79,8 +79,4 @@ def _run(args: list[str], env: dict[str, str], cwd: str, stderr_to: str, max_fil
         resource.setrlimit(resource.RLIMIT_FSIZE, (max_file_bytes, max_file_bytes))
     from de_distill.cli import main
 
-    sys.argv = ["de-distill", *args]
-    code = main(args)
-    sys.stdout.flush()
-    sys.stderr.flush()
-    sys.exit(code)
+    sys.exit(main(args))  # multiprocessing flushes the standard streams and exits with it

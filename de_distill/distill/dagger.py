@@ -12,8 +12,8 @@ from de_distill.teachers import make_teacher
 
 
 def dagger_round(policy: ExecutorPolicy, teacher_spec: str, sets: tuple[str, ...],
-                 task: Task, episodes: int, seed: int, stacked: tuple[str, ...] = (),
-                 max_steps: int = 400) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+                 task: Task, episodes: int, seed: int, stacked: tuple[str, ...] = (), *,
+                 max_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """``episodes`` student episodes of at most ``max_steps`` over ``sets`` (seeds from
     ``seed``): the student's views uint8 (n, cams, H, W, 3), states and the teacher's actions,
     and the student's success rate. Every second episode (the odd ones) starts with the
