@@ -427,6 +427,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="predict each frame's next K actions and act with the temporal "
                          "ensemble of the chunks covering each step, as ACT (default 1: the "
                          "current action only, or the --init-from checkpoint's)")
+    tr.add_argument("--keypoints", type=_non_negative, default=None, metavar="K",
+                    help="also give the MLP each camera's K learnt keypoints (a spatial softmax "
+                         "after the first block: where things are in the view; default 0, or "
+                         "the --init-from checkpoint's)")
     tr.add_argument("--shift", type=_non_negative, default=None, metavar="PX",
                     help="random-shift augmentation: each sample's views move by up to PX "
                          "pixels (default 3; 0: none)")

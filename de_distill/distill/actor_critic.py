@@ -33,6 +33,8 @@ class ActorCritic(nn.Module):
         self.policy.net.stem.requires_grad_(False)
         self.policy.net.blocks.requires_grad_(False)
         self.policy.net.project.requires_grad_(False)
+        if self.policy.net.keypoints is not None:
+            self.policy.net.keypoints.requires_grad_(False)
         self.bc_head = copy.deepcopy(policy.net.mlp).requires_grad_(False)
         self.log_std = nn.Parameter(torch.full((4,), math.log(init_std)))
         state_dim = policy.config.state_dim

@@ -117,7 +117,8 @@ class TrainConfig:
     """Start from this checkpoint's weights and normalisation (a ``RUN/best``, or
     ``pretrained`` for the shipped teacher) instead of a fresh network; it must match the
     dataset's cameras, image size and representation, and ``channels`` and ``embedding_dim``
-    ``yaw_bins`` and ``chunk_size`` where they are given (its weights fix its size)."""
+    ``yaw_bins``, ``chunk_size`` and ``keypoints`` where they are given (its weights fix its
+    size)."""
     channels: tuple[int, ...] | None = None
     """ResNet block widths; ``None``: the network's default (8, 16, 32), or the
     ``init_from`` checkpoint's."""
@@ -131,6 +132,9 @@ class TrainConfig:
     """Actions the executor predicts from each frame and acts with as a temporal ensemble
     (``ExecutorConfig.chunk_size``); ``None``: 1 (no chunking), or the ``init_from``
     checkpoint's."""
+    keypoints: int | None = None
+    """Learnt keypoints per camera (``ExecutorConfig.keypoints``: a spatial softmax beside
+    each camera's embedding); ``None``: none, or the ``init_from`` checkpoint's."""
     cache: str = "auto"
     """Where decoded frames live while training: ``memory``, ``disk`` (``RUN/frame_cache``,
     read batch by batch; removed when the run finishes) or ``auto`` (memory when they take at
@@ -211,7 +215,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     size = {k: v for k, v in (("channels", cfg.channels and tuple(cfg.channels)),
                               ("embedding_dim", cfg.embedding_dim),
                               ("yaw_bins", cfg.yaw_bins),
-                              ("chunk_size", cfg.chunk_size)) if v is not None}
+                              ("chunk_size", cfg.chunk_size),
+                              ("keypoints", cfg.keypoints)) if v is not None}
     policy_cfg = config_cls(cameras=cameras, image_size=data.image_size, optimizer_lr=cfg.lr,
                             train_shift=cfg.shift, **size, **settings)
     torch.manual_seed(cfg.seed)
@@ -223,7 +228,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     # the run records the size it built (a default or the checkpoint's), as resume compares it
     cfg = replace(cfg, channels=tuple(policy.config.channels),
                   embedding_dim=policy.config.embedding_dim, yaw_bins=policy.config.yaw_bins,
-                  chunk_size=policy.config.chunk_size)
+                  chunk_size=policy.config.chunk_size, keypoints=policy.config.keypoints)
     if cfg.chunk_size > 1 and cfg.dagger_rounds:
         raise ValueError("--chunk-size with --dagger-rounds: the relabelled frames are single "
                          "states with no next actions; drop one of them")

@@ -28,6 +28,10 @@ class ExecutorConfig(PreTrainedConfig):
     """Widths of the three ResNet blocks (per camera)."""
     embedding_dim: int = 8
     """Embedding size per camera."""
+    keypoints: int = 0
+    """Learnt keypoints per camera: the soft-argmax image coordinates of this many feature
+    maps after the first ResNet block (a spatial softmax), given to the MLP beside each
+    camera's embedding. 0: none. Checkpoints saved before this field existed load with 0."""
     hidden_dim: int = 256
     """Width of the three-layer MLP."""
     yaw_bins: int = 0

@@ -58,7 +58,7 @@ class ExecutorPolicy(PreTrainedPolicy):
         super().__init__(config)
         self.net = StudentNet(len(config.cameras), config.image_size, config.state_dim,
                               config.channels, config.embedding_dim, config.hidden_dim,
-                              config.yaw_bins, config.chunk_size)
+                              config.yaw_bins, config.chunk_size, config.keypoints)
         self.register_buffer("state_mean", torch.zeros(config.state_dim))
         self.register_buffer("state_std", torch.ones(config.state_dim))
         self._grip_generator = torch.Generator().manual_seed(0)

@@ -1,5 +1,9 @@
 """The student network: a three-block ResNet per camera -> 8-D each, + proprio, MLP -> action.
 
+With keypoints, each camera also gives the soft-argmax image coordinates of K learnt feature
+maps after the first block (a spatial softmax, as robomimic's visuomotor encoders and Levine et
+al.'s): where things are, to a fraction of a cell, beside the embedding of what is there.
+
 One ResNet is shared by the cameras and run on all views as one batch (grouped convolutions
 with a weight set per camera were 4x slower on CPU); the embeddings are concatenated in camera
 order, so each camera keeps its own slot in the MLP's input. Widths (8, 16, 32) keep the first
@@ -26,6 +30,25 @@ class _ResBlock(nn.Module):
         return torch.relu(self.down(x + y))
 
 
+class SpatialSoftmax(nn.Module):
+    """Feature maps (N, C, H, W) -> the expected image coordinates (N, 2K) in [-1, 1] of K
+    maps a 1x1 convolution makes from them, each map a softmax over its cells (x then y)."""
+
+    def __init__(self, c_in: int, keypoints: int) -> None:
+        super().__init__()
+        self.maps = nn.Conv2d(c_in, keypoints, 1)
+        self.log_temperature = nn.Parameter(torch.zeros(()))
+        """Learnt softmax temperature (log): sharper maps locate a point more precisely."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h, w = x.shape[-2:]
+        weights = torch.softmax(self.maps(x).flatten(2) / self.log_temperature.exp(), dim=-1)
+        ys, xs = torch.meshgrid(torch.linspace(-1, 1, h, device=x.device),
+                                torch.linspace(-1, 1, w, device=x.device), indexing="ij")
+        return torch.cat([(weights * xs.reshape(-1)).sum(-1),
+                          (weights * ys.reshape(-1)).sum(-1)], dim=1)
+
+
 def yaw_bin_centres(bins: int) -> torch.Tensor:
     """Centres of ``bins`` evenly spaced wrist-yaw-rate bins over [-1, 1], ends included."""
     return torch.linspace(-1.0, 1.0, bins)
@@ -41,10 +64,13 @@ class StudentNet(nn.Module):
     With ``chunk`` > 1 it also predicts the next ``chunk - 1`` steps' velocities and grips
     (``chunk_heads``); ``heads`` and ``forward`` give the current step's, so whatever reads
     one action a frame (PPO, self-imitation's rollouts) reads the same.
+    With ``keypoints`` K > 0 each camera's part of the MLP's input is its embedding followed
+    by the 2K coordinates of a ``SpatialSoftmax`` on the first block's output.
     """
 
     def __init__(self, cameras: int, image_size: int, state_dim: int, channels: tuple[int, ...],
-                 embedding_dim: int, hidden_dim: int, yaw_bins: int = 0, chunk: int = 1) -> None:
+                 embedding_dim: int, hidden_dim: int, yaw_bins: int = 0, chunk: int = 1,
+                 keypoints: int = 0) -> None:
         super().__init__()
         self.cameras = cameras
         self.yaw_bins = yaw_bins
@@ -60,24 +86,28 @@ class StudentNet(nn.Module):
         self.blocks = nn.Sequential(*blocks)
         side = image_size // 2 ** (1 + len(channels))
         self.project = nn.Linear(c * side * side, embedding_dim)
+        self.keypoints = SpatialSoftmax(channels[0], keypoints) if keypoints else None
         self.mlp = nn.Sequential(
-            nn.Linear(embedding_dim * cameras + state_dim, hidden_dim), nn.ReLU(inplace=True),
+            nn.Linear((embedding_dim + 2 * keypoints) * cameras + state_dim, hidden_dim),
+            nn.ReLU(inplace=True),
             nn.Linear(hidden_dim, hidden_dim), nn.ReLU(inplace=True),
             nn.Linear(hidden_dim, 5 * chunk + yaw_bins),
         )
         self.register_buffer("yaw_centres", yaw_bin_centres(yaw_bins), persistent=False)
 
     def embed(self, images: torch.Tensor) -> torch.Tensor:
-        """Per-camera embeddings concatenated: (B, cameras * embedding_dim) from images
-        (B, cameras, 3, H, W), uint8 or float in [0, 1]. uint8 images are rearranged before
-        they become float (a quarter of the bytes to move)."""
+        """Per-camera embeddings (and keypoints) concatenated: (B, cameras * (embedding_dim
+        + 2 * keypoints)) from images (B, cameras, 3, H, W), uint8 or float in [0, 1]. uint8
+        images are rearranged before they become float (a quarter of the bytes to move)."""
         b = images.shape[0]
         x = images.flatten(0, 1)
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         x = x.float().div_(255.0) if x.dtype == torch.uint8 else x.float()
-        x = self.blocks(torch.relu(self.stem(x)))
-        return self.project(x.flatten(1)).reshape(b, -1)
+        x = self.blocks[0](torch.relu(self.stem(x)))
+        points = [] if self.keypoints is None else [self.keypoints(x)]
+        x = self.blocks[1:](x)
+        return torch.cat([self.project(x.flatten(1)), *points], dim=1).reshape(b, -1)
 
     def chunk_heads(self, images: torch.Tensor, state: torch.Tensor
                     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

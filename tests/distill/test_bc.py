@@ -195,14 +195,19 @@ def test_network_size_flags_build_and_save_that_network(views, tmp_path, capsys)
     run = tmp_path / "sized"
     assert main(["train", "--dataset", str(views), "--out", str(run), "--steps", "1",
                  "--batch-size", "8", "--eval-every", "0", "--no-final-eval",
-                 "--channels", "4", "8", "12", "--embedding-dim", "16", "--yaw-bins", "5"]) == 0
+                 "--channels", "4", "8", "12", "--embedding-dim", "16", "--yaw-bins", "5",
+                 "--keypoints", "3"]) == 0
     policy = load_policy(run / "last")
     assert policy.config.channels == (4, 8, 12) and policy.config.embedding_dim == 16
     net = policy.net
     assert net.project.out_features == 16 and net.blocks[-1].down.out_channels == 12
-    assert net.mlp[0].in_features == 16 * len(policy.config.cameras) + policy.config.state_dim
+    assert net.keypoints.maps.in_channels == 4 and net.keypoints.maps.out_channels == 3
+    # each camera: its 16-D embedding and 3 keypoints' (x, y)
+    cameras = len(policy.config.cameras)
+    assert net.mlp[0].in_features == (16 + 6) * cameras + policy.config.state_dim
     assert policy.config.yaw_bins == 5 and net.mlp[-1].out_features == 5 + 5
-    assert json.loads((run / "train_config.json").read_text())["yaw_bins"] == 5
+    saved = json.loads((run / "train_config.json").read_text())
+    assert saved["yaw_bins"] == 5 and saved["keypoints"] == 3
     assert main(["train", "--dataset", str(views), "--out", str(tmp_path / "even"),
                  "--yaw-bins", "4"]) == 2
     assert "yaw_bins must be 0 or odd" in capsys.readouterr().err
@@ -227,6 +232,9 @@ def test_init_from_keeps_the_checkpoints_size_and_refuses_another(views, tmp_pat
                  str(sized / "last"), "--embedding-dim", "8"]) == 2
     err = capsys.readouterr().err
     assert "has embedding_dim 16, not the 8" in err and "leave --embedding-dim out" in err
+    assert main(["train", *flags, "--out", str(tmp_path / "bad"), "--init-from",
+                 str(sized / "last"), "--keypoints", "4"]) == 2
+    assert "has keypoints 0, not the 4" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
 
 
