@@ -30,11 +30,9 @@ class ActorCritic(nn.Module):
                              f"executor turns by {policy.config.yaw_bins} yaw-rate classes: "
                              f"fine-tune it with --algo self-imitation")
         self.policy = policy
-        self.policy.net.stem.requires_grad_(False)
-        self.policy.net.blocks.requires_grad_(False)
-        self.policy.net.project.requires_grad_(False)
-        if self.policy.net.keypoints is not None:
-            self.policy.net.keypoints.requires_grad_(False)
+        # the views' encoder (whatever parts it has) stays as BC left it; the MLP head learns
+        self.policy.net.requires_grad_(False)
+        self.policy.net.mlp.requires_grad_(True)
         self.bc_head = copy.deepcopy(policy.net.mlp).requires_grad_(False)
         self.log_std = nn.Parameter(torch.full((4,), math.log(init_std)))
         state_dim = policy.config.state_dim
