@@ -270,6 +270,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--switch", choices=SWITCH_RULES, default="time",
                     help="when a program moves to its next call: after its time limit, or "
                          "on the sub-task's success signal")
+    ev.add_argument("--retries", type=_non_negative, default=0,
+                    help="turns a program's dispatcher may add to repeat a call whose stack "
+                         "does not stand when its turn ends (default 0: the paper's programs)")
     ev.add_argument("--videos", type=int, default=1, help="rollout videos per policy")
 
     co = add_command("collect", help="record a teacher's episodes as a LeRobot dataset")

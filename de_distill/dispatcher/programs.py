@@ -86,15 +86,28 @@ def make_program(name: str, objects: tuple[str, ...]) -> Program:
 
 
 class ProgramCursor:
-    """Tracks which call of a program is active and decides when to move on."""
+    """Tracks which call of a program is active and decides when to move on.
 
-    def __init__(self, program: Program, switch: str = "success", time_limit: int = 300) -> None:
+    With ``retries``, a dispatcher that checks its work: when a call's turn ends and a goal
+    stack of it or an earlier call does not stand, the first such call runs again (a new turn
+    of ``time_limit`` steps), at most ``retries`` times an episode; then the first later call
+    whose stack does not stand is next (the program ends when none is left).
+    """
+
+    def __init__(self, program: Program, switch: str = "success", time_limit: int = 300,
+                 retries: int = 0) -> None:
         self.program = program
         self.switch = check_switch(switch)
         self.time_limit = time_limit
         """Steps a call may run (with ``time``, the steps it always runs)."""
+        self.retries = retries
+        """Turns the dispatcher may add to repeat a call whose stack does not stand."""
         self.index = 0
         self.steps_in_call = 0
+        self.repeats = 0
+        """Turns added so far."""
+        self.finished = False
+        """The last call's turn ended and nothing was left to repeat."""
 
     @property
     def call(self) -> ExecutorCall:
@@ -104,13 +117,35 @@ class ProgramCursor:
     def last(self) -> bool:
         return self.index == len(self.program.calls) - 1
 
-    def update(self, subtask_success: bool) -> bool:
-        """Count one step; return True when the next call becomes active."""
+    @property
+    def turns(self) -> int:
+        """The most turns an episode can have: one a call, plus the retries."""
+        return len(self.program.calls) + self.retries
+
+    def update(self, subtask_success: bool, standing: tuple[bool, ...] = ()) -> bool:
+        """Count one step; return True when a call becomes active (the next, or one repeated).
+
+        ``standing``: whether each goal stack stands now (needed with ``retries``). The last
+        call's turn ends on its success under either rule, or on its time limit.
+        """
         self.steps_in_call += 1
         done = self.steps_in_call >= self.time_limit or (
-            self.switch == "success" and subtask_success)
-        if done and not self.last:
-            self.index += 1
-            self.steps_in_call = 0
-            return True
+            (self.switch == "success" or self.last) and subtask_success)
+        if not done or self.finished:
+            return False
+        if self.retries:
+            broken = [k for k in range(self.index + 1) if not standing[k]]
+            if broken and self.repeats < self.retries:
+                self.repeats += 1
+                return self._activate(broken[0])
+            later = [k for k in range(self.index + 1, len(standing)) if not standing[k]]
+            if later:
+                return self._activate(later[0])
+        elif not self.last:
+            return self._activate(self.index + 1)
+        self.finished = True
         return False
+
+    def _activate(self, index: int) -> bool:
+        self.index, self.steps_in_call = index, 0
+        return True

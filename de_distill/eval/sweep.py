@@ -66,6 +66,9 @@ class SweepConfig:
     switch: str = "time"
     """When a program moves to its next call: ``time`` (after ``PROGRAM_STEPS``) or
     ``success`` (on the sub-task's success signal, at the latest after ``PROGRAM_STEPS``)."""
+    retries: int = 0
+    """Turns a program's dispatcher may add to repeat a call whose stack does not stand when
+    the call's turn ends (``dispatcher.programs.ProgramCursor``); 0: the paper's programs."""
     max_steps: int = 0
     """Time limit of an episode (a program's: of each call); 0: the default (the
     environment's for single pairs, ``PROGRAM_STEPS`` a call for programs)."""
@@ -78,6 +81,10 @@ class SweepConfig:
         if self.program:
             check_program(self.program)
         check_switch(self.switch)
+        if self.retries < 0:
+            raise ValueError(f"--retries {self.retries}: give 0 or a positive number of turns")
+        if self.retries and not self.program:
+            raise ValueError("--retries repeats a program's calls: give --program too")
         if self.max_steps < 0:
             raise ValueError(f"--max-steps {self.max_steps}: give a positive number of steps "
                              "(or 0 for the default)")
@@ -126,6 +133,8 @@ class CellResult:
     """The program's switch rule ("" for single pairs)."""
     max_steps: int = 0
     """The sweep's time limit (0: the default)."""
+    retries: int = 0
+    """The program dispatcher's retries (0 for single pairs)."""
     rate: float = field(init=False)
     ci_low: float = field(init=False)
     ci_high: float = field(init=False)
@@ -205,7 +214,7 @@ def make_env(cfg: SweepConfig, object_set: str, render_images: bool = True) -> R
     program = cell_program(cfg)
     if program is not None:
         return make_program_env(program, object_set, cfg.call_steps, condition=cfg.condition,
-                                render_images=render_images)
+                                render_images=render_images, retries=cfg.retries)
     return RGBStackingEnv(object_set=object_set, condition=cfg.condition,
                           render_images=render_images, max_steps=cfg.episode_steps)
 
@@ -223,7 +232,7 @@ def run_cell(cfg: SweepConfig, policy_spec: str, object_set: str, pair: str) -> 
     for i in range(cfg.episodes):
         if program is not None:
             r = run_program(env, policy, program, seed=cfg.seed + i, switch=cfg.switch,
-                            time_limit=cfg.call_steps)
+                            time_limit=cfg.call_steps, retries=cfg.retries)
             successes += r.success
             steps += r.steps
             failures.update([r.failure] if r.failure else [])
@@ -238,7 +247,8 @@ def run_cell(cfg: SweepConfig, policy_spec: str, object_set: str, pair: str) -> 
                       episodes=n, mean_return=returns / n, mean_steps=steps / n,
                       condition=cfg.condition, seed=cfg.seed,
                       failures=dict(sorted(failures.items())),
-                      switch=cfg.switch if program else "", max_steps=cfg.max_steps)
+                      switch=cfg.switch if program else "", max_steps=cfg.max_steps,
+                      retries=cfg.retries)
 
 
 def _store(out: Path, cell: CellResult) -> None:
@@ -262,9 +272,10 @@ def iter_sweep(cfg: SweepConfig) -> Iterator[CellResult]:
                 if path is not None and path.is_file():
                     cached = CellResult.from_dict(json.loads(path.read_text()))
                     if (cached.episodes, cached.condition, cached.seed, cached.weights,
-                            cached.switch, cached.max_steps) == (
+                            cached.switch, cached.max_steps, cached.retries) == (
                                 cfg.episodes, cfg.condition, cfg.seed, weights[policy],
-                                cfg.switch if cfg.program else "", cfg.max_steps):
+                                cfg.switch if cfg.program else "", cfg.max_steps,
+                                cfg.retries):
                         yield cached
                         continue
                 todo.append((policy, object_set, pair))

@@ -23,8 +23,11 @@ stack stands at the end but the gripper still touches the last top object."""
 
 @dataclass
 class CallTrace:
-    """What the physics showed while one call was active."""
+    """What the physics showed during one turn of a call (a call has several when a
+    dispatcher with retries repeats it)."""
 
+    call: int
+    """Index of the call (from 0)."""
     held_at_start: tuple[bool, ...]
     """Whether each goal stack stood (robot contact allowed) when the call became active."""
     grasped: bool = False
@@ -62,24 +65,30 @@ def classify_failure(traces: list[CallTrace], standing: tuple[bool, ...],
                      held: tuple[bool, ...]) -> str:
     """Name the first call that went wrong and how; "" when every goal stack holds.
 
-    ``standing``: whether each goal stack stands at the end, robot contact allowed; ``held``:
-    whether it holds by the benchmark's criterion (no robot contact). Call K ran from its
-    start to the next call's (or the end): it ``knocked-over`` an earlier stack that stood at
+    ``traces``: one a turn, in order (a call repeated by a dispatcher with retries has
+    several: only its last counts, the earlier ones were repaired or retried); ``standing``:
+    whether each goal stack stands at the end, robot contact allowed; ``held``: whether it
+    holds by the benchmark's criterion (no robot contact). A turn of call K ran from its start
+    to the next turn's (or the end): it ``knocked-over`` another call's stack that stood at
     its start and not at its end; otherwise, if its own stack does not stand at its end, it
     ``fell-off`` (formed, then lost), was ``not-stacked`` (grasped, never formed: a time-out)
-    or ``never-grasped``. All standing but not all held: the last call ``not-released``.
+    or ``never-grasped``. All standing but not all held: the last turn's call
+    ``not-released``.
     """
     if all(held):
         return ""
     ends = [t.held_at_start for t in traces[1:]] + [standing]
-    for k, (trace, end) in enumerate(zip(traces, ends, strict=True)):
-        if any(trace.held_at_start[j] and not end[j] for j in range(k)):
+    for i, (trace, end) in enumerate(zip(traces, ends, strict=True)):
+        k = trace.call
+        if any(later.call == k for later in traces[i + 1:]):
+            continue
+        if any(trace.held_at_start[j] and not end[j] for j in range(len(end)) if j != k):
             return f"call {k + 1}: knocked-over"
         if not end[k]:
             kind = ("fell-off" if trace.stacked else
                     "not-stacked" if trace.grasped else "never-grasped")
             return f"call {k + 1}: {kind}"
-    return f"call {len(traces)}: not-released"
+    return f"call {traces[-1].call + 1}: not-released"
 
 
 def program_condition(program: Program, condition: str = "none") -> str:
@@ -88,11 +97,12 @@ def program_condition(program: Program, condition: str = "none") -> str:
 
 
 def make_program_env(program: Program, object_set: str, call_steps: int, *,
-                     condition: str = "none", render_images: bool = True) -> RGBStackingEnv:
-    """An environment :func:`run_program` can run ``program`` in, ``call_steps`` a call."""
+                     condition: str = "none", render_images: bool = True,
+                     retries: int = 0) -> RGBStackingEnv:
+    """An environment :func:`run_program` can run ``program`` in, ``call_steps`` a turn."""
     return RGBStackingEnv(object_set=object_set, condition=program_condition(program, condition),
                           render_images=render_images, terminate_on_success=False,
-                          max_steps=call_steps * len(program.calls))
+                          max_steps=call_steps * (len(program.calls) + retries))
 
 
 def goal_held(env: RGBStackingEnv, program: Program, *,
@@ -103,12 +113,15 @@ def goal_held(env: RGBStackingEnv, program: Program, *,
 
 
 def run_program(env: RGBStackingEnv, policy: Teacher, program: Program, *, seed: int,
-                switch: str = "success", time_limit: int = 300,
+                switch: str = "success", time_limit: int = 300, retries: int = 0,
                 record: tuple[int, ...] = (),
                 record_calls: tuple[int, ...] | None = None) -> ProgramResult:
     """Run ``program`` with ``policy`` as its executor; the episode lasts all calls' limits.
 
     ``env`` must not end episodes on success and must allow ``time_limit`` steps per call.
+    ``retries``: turns the dispatcher may add to repeat a call whose stack does not stand
+    (:class:`ProgramCursor`); the episode then lasts at most all turns' limits and ends when
+    the last call's turn ends with nothing to repeat.
     ``record``: steps into a call at which to keep the physics state (:class:`Handover`),
     where every earlier call's stack still stands: the starts a teacher can continue the
     program from; ``record_calls``: the calls (from 0) that records, every call after the first
@@ -116,16 +129,16 @@ def run_program(env: RGBStackingEnv, policy: Teacher, program: Program, *, seed:
     """
     if record_calls is None:
         record_calls = tuple(range(1, len(program.calls)))
-    budget = time_limit * len(program.calls)
+    cursor = ProgramCursor(program, switch, time_limit, retries)
+    budget = time_limit * cursor.turns
     if env.config.terminate_on_success or env.config.max_steps < budget:
         raise ValueError(f"program episodes need RGBStackingEnv(terminate_on_success=False, "
                          f"max_steps>={budget})")
-    cursor = ProgramCursor(program, switch, time_limit)
     first = StackTask(*cursor.call.args)
     obs, info = env.reset(seed=seed, options={"task": first})
     policy.reset(first)
     succeeded = [False] * len(program.calls)
-    traces = [CallTrace(goal_held(env, program, ignore_robot=True))]
+    traces = [CallTrace(0, goal_held(env, program, ignore_robot=True))]
     handovers: list[Handover] = []
     steps = 0
     for steps in range(1, budget + 1):
@@ -133,15 +146,16 @@ def run_program(env: RGBStackingEnv, policy: Teacher, program: Program, *, seed:
                 and all(goal_held(env, program, ignore_robot=True)[:cursor.index])):
             handovers.append(Handover(cursor.index, cursor.steps_in_call, env.scene.get_state()))
         obs, _, _, _, info = env.step(act_checked(policy, obs, steps - 1))
-        task, trace = env.task, traces[cursor.index]
+        task, trace = env.task, traces[-1]
+        standing = goal_held(env, program, ignore_robot=True)
         trace.grasped |= env.scene.grasped_object() == task.top
-        trace.stacked |= is_stacked(env.scene, task, ignore_robot=True)
+        trace.stacked |= standing[cursor.index]
         succeeded[cursor.index] |= bool(info["success"])
-        finished = cursor.last and succeeded[cursor.index]
-        if finished:
+        switched = cursor.update(bool(info["success"]), standing)
+        if cursor.finished and (retries or succeeded[cursor.index]):
             break
-        if cursor.update(bool(info["success"])):
-            traces.append(CallTrace(goal_held(env, program, ignore_robot=True)))
+        if switched:
+            traces.append(CallTrace(cursor.index, standing))
             task = env.set_task(StackTask(*cursor.call.args))
             policy.reset(task)
     held = goal_held(env, program)

@@ -38,3 +38,22 @@ def test_cursor_switches_on_success_or_time_limit():
     assert [on_time.update(True) for _ in range(3)] == [False, False, True]
     with pytest.raises(ValueError, match="choose from success, time"):
         ProgramCursor(program, "never")
+
+
+def test_cursor_with_retries_repeats_the_first_stack_that_does_not_stand():
+    program = make_program("two-towers", ("red", "blue", "green", "magenta"))
+    cursor = ProgramCursor(program, "time", time_limit=2, retries=2)
+    assert cursor.turns == 4
+    assert not cursor.update(True, (False, False))
+    assert cursor.update(True, (False, False)) and cursor.index == 0  # fell off: again
+    cursor.update(False, (True, False))
+    assert cursor.update(False, (True, False)) and cursor.index == 1
+    assert cursor.update(True, (False, True)) and cursor.index == 0  # the last call knocked it
+    cursor.update(False, (True, True))
+    assert not cursor.update(False, (True, True)) and cursor.finished  # nothing left to build
+    spent = ProgramCursor(program, "success", time_limit=5, retries=1)
+    assert spent.update(True, (True, False)) and spent.index == 1
+    assert spent.update(True, (False, True)) and spent.index == 0 and spent.repeats == 1
+    assert spent.update(True, (True, False)) and spent.index == 1  # the repeat broke call 2's
+    assert not spent.update(True, (False, True)) and spent.finished  # no retries left
+    assert not spent.update(True, (True, True))  # a finished program stays finished

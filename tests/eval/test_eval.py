@@ -1,5 +1,6 @@
 import json
 import math
+from dataclasses import replace
 
 import pytest
 import torch
@@ -136,6 +137,22 @@ def test_max_steps_limits_every_episode_and_keys_the_cache(tmp_path):
         SweepConfig(max_steps=-1).validate()
 
 
+def test_retries_lengthen_program_episodes_and_key_the_cache(tmp_path):
+    """A program's retries give its dispatcher more turns (here each ends unfinished: 20 steps
+    are too few for the expert), are recorded in the cell, and key the cache."""
+    cfg = SweepConfig(sets=("cubes",), program="triple-stack", episodes=1, max_steps=20,
+                      out=str(tmp_path))
+    plain = run_sweep(cfg, progress=False)[0]
+    assert plain.retries == 0 and plain.mean_steps == 2 * 20
+    retried = run_sweep(replace(cfg, retries=2), progress=False)[0]
+    assert retried.retries == 2 and retried.mean_steps == 4 * 20 and retried.successes == 0
+    assert [*retried.failures.values()] == [1] and [*retried.failures][0].startswith("call 1:")
+    with pytest.raises(ValueError, match="--retries -1"):
+        SweepConfig(program="triple-stack", retries=-1).validate()
+    with pytest.raises(ValueError, match="give --program"):
+        SweepConfig(retries=1).validate()
+
+
 @pytest.mark.parametrize("program,switch", [("two-towers", "time"), ("triple-stack", "time"),
                                             ("four-stack", "success")])
 def test_programs_evaluate(program, switch, tmp_path):
@@ -189,6 +206,7 @@ def test_condition_cells(tmp_path):
     (["eval", "--condition", "fog"], "--condition"),
     (["eval", "--program", "pyramid"], "--program"),
     (["eval", "--program", "triple-stack", "--switch", "never"], "--switch"),
+    (["eval", "--program", "triple-stack", "--retries", "-1"], "--retries"),
 ])
 def test_cli_bad_flags_exit_2_naming_the_flag(argv, flag, capsys):
     with pytest.raises(SystemExit) as exc:

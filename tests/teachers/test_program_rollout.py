@@ -9,30 +9,39 @@ from de_distill.teachers.program_rollout import CallTrace, classify_failure, run
 from tests.sim.helpers import park_hand, place
 
 
-def _trace(start, grasped=False, stacked=False):
-    return CallTrace(tuple(start), grasped, stacked)
+def _trace(call, start, grasped=False, stacked=False):
+    return CallTrace(call, tuple(start), grasped, stacked)
 
 
 @pytest.mark.parametrize("traces,standing,held,failure", [
     # every goal stack holds: no failure
-    ([_trace([0, 0], 1, 1), _trace([1, 0], 1, 1)], [1, 1], [1, 1], ""),
+    ([_trace(0, [0, 0], 1, 1), _trace(1, [1, 0], 1, 1)], [1, 1], [1, 1], ""),
     # call 1 never touched its object / grasped it and timed out
-    ([_trace([0, 0]), _trace([0, 0])], [0, 0], [0, 0], "call 1: never-grasped"),
-    ([_trace([0, 0], 1), _trace([0, 0])], [0, 0], [0, 0], "call 1: not-stacked"),
+    ([_trace(0, [0, 0]), _trace(1, [0, 0])], [0, 0], [0, 0], "call 1: never-grasped"),
+    ([_trace(0, [0, 0], 1), _trace(1, [0, 0])], [0, 0], [0, 0], "call 1: not-stacked"),
     # call 1's stack formed, then came apart before call 2 began
-    ([_trace([0, 0], 1, 1), _trace([0, 0])], [0, 0], [0, 0], "call 1: fell-off"),
+    ([_trace(0, [0, 0], 1, 1), _trace(1, [0, 0])], [0, 0], [0, 0], "call 1: fell-off"),
     # call 1's stack stood when call 2 began and is down at the end: call 2 knocked it over,
     # whether or not its own stack formed
-    ([_trace([0, 0], 1, 1), _trace([1, 0], 1)], [0, 0], [0, 0], "call 2: knocked-over"),
-    ([_trace([0, 0], 1, 1), _trace([1, 0], 1, 1)], [0, 1], [0, 1], "call 2: knocked-over"),
+    ([_trace(0, [0, 0], 1, 1), _trace(1, [1, 0], 1)], [0, 0], [0, 0], "call 2: knocked-over"),
+    ([_trace(0, [0, 0], 1, 1), _trace(1, [1, 0], 1, 1)], [0, 1], [0, 1], "call 2: knocked-over"),
     # call 2 put its object on the tower, which did not stay
-    ([_trace([0, 0], 1, 1), _trace([1, 0], 1, 1)], [1, 0], [1, 0], "call 2: fell-off"),
-    ([_trace([0, 0], 1, 1), _trace([1, 0])], [1, 0], [1, 0], "call 2: never-grasped"),
+    ([_trace(0, [0, 0], 1, 1), _trace(1, [1, 0], 1, 1)], [1, 0], [1, 0], "call 2: fell-off"),
+    ([_trace(0, [0, 0], 1, 1), _trace(1, [1, 0])], [1, 0], [1, 0], "call 2: never-grasped"),
     # everything stands, but the gripper still touches the last object
-    ([_trace([0, 0], 1, 1), _trace([1, 0], 1, 1)], [1, 1], [1, 0], "call 2: not-released"),
+    ([_trace(0, [0, 0], 1, 1), _trace(1, [1, 0], 1, 1)], [1, 1], [1, 0], "call 2: not-released"),
     # four-stack: call 3 toppled the two-storey tower under it
-    ([_trace([0, 0, 0], 1, 1), _trace([1, 0, 0], 1, 1), _trace([1, 1, 0], 1)],
+    ([_trace(0, [0, 0, 0], 1, 1), _trace(1, [1, 0, 0], 1, 1), _trace(2, [1, 1, 0], 1)],
      [1, 0, 0], [1, 0, 0], "call 3: knocked-over"),
+    # a dispatcher with retries: call 1 fell off, was repeated and held, call 2 stood
+    ([_trace(0, [0, 0], 1, 1), _trace(0, [0, 0], 1, 1), _trace(1, [1, 0], 1, 1)],
+     [1, 1], [1, 1], ""),
+    # ... then call 2 knocked the repaired tower over: that, not the repaired fall, is named
+    ([_trace(0, [0, 0], 1, 1), _trace(0, [0, 0], 1, 1), _trace(1, [1, 0], 1, 1)],
+     [0, 1], [0, 1], "call 2: knocked-over"),
+    # call 1 fell off, and again when repeated; call 2 then built its own stack
+    ([_trace(0, [0, 0], 1, 1), _trace(0, [0, 0], 1, 1), _trace(1, [0, 0], 1, 1)],
+     [0, 1], [0, 1], "call 1: fell-off"),
 ])
 def test_failure_classes_hand_made(traces, standing, held, failure):
     assert classify_failure(traces, tuple(map(bool, standing)),
@@ -86,9 +95,40 @@ class _Knocker(_Teleporter):
         self._earlier = None
 
 
-def _program_env(condition: str) -> RGBStackingEnv:
+class _SecondTry(_Teleporter):
+    """Idle on its first turn, then stacks by hand: an executor whose first try fails."""
+
+    name = "second-try"
+
+    def bind(self, env: RGBStackingEnv) -> None:
+        super().bind(env)
+        self._turns = 0
+
+    def reset(self, task: StackTask) -> None:
+        self._turns += 1
+        if self._turns > 1:
+            super().reset(task)
+
+
+class _KnockOnce(_Knocker):
+    """Like :class:`_Knocker`, but knocks the earlier tower over on its second turn only."""
+
+    name = "knock-once"
+
+    def reset(self, task: StackTask) -> None:
+        if self._earlier is not None and self._knocked:
+            self._earlier = None
+        self._knocked = self._earlier is not None
+        super().reset(task)
+
+    def bind(self, env: RGBStackingEnv) -> None:
+        super().bind(env)
+        self._knocked = False
+
+
+def _program_env(condition: str, max_steps: int = 600) -> RGBStackingEnv:
     return RGBStackingEnv(object_set="cubes", condition=condition, render_images=False,
-                          terminate_on_success=False, max_steps=600)
+                          terminate_on_success=False, max_steps=max_steps)
 
 
 HOLD_STEPS = EnvConfig().success_hold_steps
@@ -111,6 +151,31 @@ def test_programs_switch_calls_and_judge_the_goal(name, objects, condition, swit
     knocker.bind(env)
     result = run_program(env, knocker, program, seed=0, switch=switch)
     assert not result.success and result.failure == "call 2: knocked-over"
+
+
+@pytest.mark.parametrize("switch", ["success", "time"])
+def test_a_dispatcher_with_retries_repeats_what_does_not_stand(switch):
+    """``retries``: a call whose stack does not stand when its turn ends runs again, and so
+    does an earlier call whose tower a later one knocked over; without them both fail."""
+    program = make_program("two-towers", ("red", "blue", "green", "magenta"))
+    env = _program_env("four-objects", max_steps=900)
+    call_turn = 300 if switch == "time" else HOLD_STEPS  # a successful turn, not the last call
+    cases = ((_SecondTry, "call 1: never-grasped", 300 + call_turn + HOLD_STEPS),
+             (_KnockOnce, "call 2: knocked-over", call_turn + HOLD_STEPS + call_turn))
+    for policy, failure, steps in cases:
+        without = policy()
+        without.bind(env)
+        failed = run_program(env, without, program, seed=0, switch=switch)
+        assert not failed.success and failed.failure == failure
+        retrying = policy()
+        retrying.bind(env)
+        result = run_program(env, retrying, program, seed=0, switch=switch, retries=1)
+        assert result.success and result.failure == "" and result.steps == steps
+    idle = _Idle()
+    idle.bind(env)
+    result = run_program(env, idle, program, seed=0, switch=switch, retries=1)
+    assert not result.success and result.steps == 900  # one repeat, then call 2, both idle
+    assert result.failure == "call 1: never-grasped"
 
 
 def test_programs_run_with_the_scripted_executor_at_a_high_rate():
