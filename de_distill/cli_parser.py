@@ -289,6 +289,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --stacked: the hand starts open over the last stack's top object, "
                          "the fingers beside its top or just above, as a call that switched "
                          "on success leaves it")
+    co.add_argument("--toppled", action="store_true",
+                    help="with --stacked: the last stack's top then lies tipped off beside its "
+                         "bottom (--stacked red-on-blue --task red-on-blue --toppled: a retry "
+                         "after a placement fell)")
     co.add_argument("--starts", type=Path, default=None,
                     help="a starts file (de-distill handovers): attempt A continues from its "
                          "recorded state A, with its seed, set, condition and task")

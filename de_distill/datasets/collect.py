@@ -57,6 +57,10 @@ class CollectConfig:
     released: bool = False
     """With ``stacked``: the hand starts open just above the last stack's top object, where a
     program call that switched on success leaves it (otherwise where the seed puts it)."""
+    toppled: bool = False
+    """With ``stacked``: the last stack's top is then tipped off its bottom and lies beside it
+    (``--stacked red-on-blue --task red-on-blue --toppled``: a call repeated by a dispatcher
+    with retries, after its placement fell)."""
     starts: str = ""
     """A starts file (``de-distill handovers``): attempt ``a`` continues from its entry ``a``
     (physics state, seed, set, condition and task from the file; ``sets``, ``task``, ``seed``
@@ -92,9 +96,9 @@ class CollectConfig:
     def validate(self) -> None:
         if self.episodes < 1:
             raise ValueError("--episodes must be at least 1")
-        if self.starts and (self.stacked or self.released):
+        if self.starts and (self.stacked or self.released or self.toppled):
             raise ValueError("--starts continues from recorded states: give it without "
-                             "--stacked or --released")
+                             "--stacked, --released or --toppled")
         for s in self.sets:
             check_object_set(s)
         # One reset checks the task, the condition, the stacks (or the first start) and that
@@ -145,11 +149,11 @@ def _attempt(cfg: CollectConfig, attempt: int) -> _Attempt:
                         start.keep)
     return _Attempt(cfg.sets[attempt % len(cfg.sets)], cfg.condition, cfg.seed + attempt,
                     {"task": parse_task(cfg.task), "stacked": list(cfg.stacked),
-                     "released": cfg.released})
+                     "released": cfg.released, "toppled": cfg.toppled})
 
 
-FINISHED_SETTINGS = ("teacher", "sets", "task", "stacked", "released", "starts", "condition",
-                     "episodes", "seed", "successful_only")
+FINISHED_SETTINGS = ("teacher", "sets", "task", "stacked", "released", "toppled", "starts",
+                     "condition", "episodes", "seed", "successful_only")
 """What a finished dataset must have been collected with for ``--resume`` to accept it."""
 
 _WORKER_ENVS: dict[tuple, RGBStackingEnv] = {}
@@ -328,7 +332,8 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
         finally:
             bar.close()
     info = {"teacher": cfg.teacher, "sets": list(cfg.sets), "task": cfg.task,
-            "stacked": list(cfg.stacked), "released": cfg.released, "starts": cfg.starts,
+            "stacked": list(cfg.stacked), "released": cfg.released, "toppled": cfg.toppled,
+            "starts": cfg.starts,
             "condition": cfg.scene_condition(),
             "successful_only": cfg.successful_only, "seed": cfg.seed, "extra": cfg.extra}
     path = writer.finish(info)

@@ -17,7 +17,12 @@ from de_distill.sim.arena import (
     SceneLayout,
 )
 from de_distill.sim.backgrounds import PLAIN, Background, draw_background
-from de_distill.sim.initial_state import build_stack, release_above, sample_initial_state
+from de_distill.sim.initial_state import (
+    build_stack,
+    release_above,
+    sample_initial_state,
+    topple,
+)
 from de_distill.sim.lift import LiftTask
 from de_distill.sim.objects import (
     COLOURS,
@@ -100,7 +105,9 @@ class RGBStackingEnv(gym.Env):
     initial state, in order) and
     ``released`` (with ``stacked``: the hand starts open over the last stack's top object,
     the fingers beside its top or just above, where a program call that switched on success
-    leaves it) or ``start_state`` (a physics state, ``observation["physics"]`` of an episode
+    leaves it), ``toppled`` (with ``stacked``: then the last stack's top is tipped off its
+    bottom and lies beside it, where a dispatcher with retries repeats the call) or
+    ``start_state`` (a physics state, ``observation["physics"]`` of an episode
     reset with the same seed, object set and condition: the episode continues from exactly
     there, e.g. where a student's program call handed over).
     """
@@ -176,20 +183,22 @@ class RGBStackingEnv(gym.Env):
             self.config.condition = check_condition(options.pop("condition"))
         stacks = [StackTask.parse(pair) for pair in options.pop("stacked", ())]
         released = bool(options.pop("released", False))
-        if released and not stacks:
-            raise ValueError("reset option released puts the hand on the last stacked "
-                             "object: give stacked too")
+        toppled = bool(options.pop("toppled", False))
+        for name, given in (("released", released), ("toppled", toppled)):
+            if given and not stacks:
+                raise ValueError(f"reset option {name} acts on the last stacked object: give "
+                                 "stacked too")
         start_state = options.pop("start_state", None)
         if start_state is not None and (stacks or released):
             raise ValueError("reset option start_state is a whole physics state: give it "
-                             "without stacked or released")
+                             "without stacked, released or toppled")
         if "task" in options:
             task = parse_task(options.pop("task"))
             self._check_task_objects(task, self._scene_props(task))
             self.task = task
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; use task, object_set, "
-                             "condition, stacked, released, start_state")
+                             "condition, stacked, released, toppled, start_state")
         scene = self._ensure_scene(self._layout(self.np_random))
         recolored = self.task.distractors if self.config.condition == "recolor" else ()
         sample_initial_state(scene, self.np_random, hand_high=float(WORKSPACE_HIGH[2]),
@@ -199,6 +208,9 @@ class RGBStackingEnv(gym.Env):
             build_stack(scene, stack.top, stack.bottom, self.config.settle_time)
         if released:
             release_above(scene, stacks[-1].top, self.np_random, self.config.settle_time)
+        if toppled:
+            topple(scene, stacks[-1].top, stacks[-1].bottom, self.np_random,
+                   self.config.settle_time)
         if start_state is not None:
             scene.set_state(start_state)
         self._steps = 0

@@ -1,5 +1,6 @@
 """An episode's initial state: the hand and the objects at random poses, the objects dropped
-into the basket and settled; stacks built into it on request (programs' switch points)."""
+into the basket and settled; stacks built into it on request (programs' switch points), the
+last one toppled on request (where a dispatcher repeats a call whose stack fell)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from de_distill.sim.arena import BASKET_CENTRE, prop_rgba
 from de_distill.sim.grasp_axes import GRASP_ANGLES, narrowest_axes
 from de_distill.sim.objects import RGBA
 from de_distill.sim.scene import Scene
+from de_distill.sim.task import StackTask, is_stacked
 
 FLOOR_HEIGHT = float(BASKET_CENTRE[2])
 """Height of the basket's floor (m)."""
@@ -97,6 +99,53 @@ def release_above(scene: Scene, name: str, rng: np.random.Generator, settle_time
             break
         pos[2] += RELEASE_STEP
     settle(scene, settle_time)
+
+
+TOPPLE_TILT_DEG = (60.0, 110.0)
+"""Range of the turn about a horizontal axis that tips a toppled object over (degrees)."""
+TOPPLE_DISTANCE = (0.03, 0.09)
+"""Range of a toppled object's horizontal distance from the centre of the one it fell off (m)."""
+
+
+def topple(scene: Scene, name: str, beside: str, rng: np.random.Generator,
+           settle_time: float, tries: int = 5) -> None:
+    """Tip ``name`` off ``beside`` the way a placement that did not hold falls: turned over
+    about a horizontal axis, put down a few cm from ``beside``'s centre on the side it fell
+    to, raised where it would penetrate anything; settled. Drawn again (up to ``tries``
+    times) while it still rests on ``beside``."""
+    adr = scene.object_qpos[name]
+    upright = scene.data.qpos[adr + 3: adr + 7].copy()
+    base = scene.get_state()
+    for _ in range(tries):
+        scene.set_state(base)
+        angle = rng.uniform(0.0, 2 * np.pi)
+        away = np.array([np.cos(angle), np.sin(angle), 0.0])
+        tilt = np.deg2rad(rng.uniform(*TOPPLE_TILT_DEG))
+        turn = np.zeros(4)
+        mujoco.mju_axisAngle2Quat(turn, np.cross([0.0, 0.0, 1.0], away), tilt)
+        quat = np.zeros(4)
+        mujoco.mju_mulQuat(quat, turn, upright)
+        pos = scene.object_pos(beside)
+        pos[:2] += away[:2] * rng.uniform(*TOPPLE_DISTANCE)
+        scene.set_object_pose(name, pos, quat)
+        mujoco.mj_kinematics(scene.model, scene.data)
+        pos[2] += FLOOR_HEIGHT + 0.003 - scene.object_vertices(name)[:, 2].min()
+        while True:
+            scene.set_object_pose(name, pos, quat)
+            mujoco.mj_forward(scene.model, scene.data)
+            if not penetrates(scene, scene.object_geom[name]):
+                break
+            pos[2] += RELEASE_STEP
+        settle(scene, settle_time)
+        if not is_stacked(scene, StackTask(name, beside), ignore_robot=True):
+            return
+
+
+def penetrates(scene: Scene, geom: int) -> bool:
+    """Whether ``geom`` penetrates any other geom."""
+    con = scene.data.contact
+    n = scene.data.ncon
+    return bool(np.any(((con.geom1[:n] == geom) | (con.geom2[:n] == geom)) & (con.dist[:n] < 0)))
 
 
 def grasp_yaw(vertices: np.ndarray, rng: np.random.Generator, tolerance: float = 0.004) -> float:

@@ -169,9 +169,19 @@ def test_episodes_start_at_a_programs_switch_point(tmp_path):
     assert not is_stacked(env.scene, StackTask("green", "red"), ignore_robot=True)
 
 
+    toppled = tmp_path / "toppled"
+    assert main(["collect", "--stacked", "red-on-blue", "--task", "red-on-blue", "--toppled",
+                 "--episodes", "1", "--images", "--out", str(toppled)]) == 0
+    assert read_metadata(toppled)["toppled"] is True
+    env.scene.set_state(_load(toppled)[0][PHYSICS].numpy().astype(np.float64))
+    assert not is_stacked(env.scene, StackTask("red", "blue"), ignore_robot=True)
+
 
 def test_bad_switch_points_fail_in_one_line(tmp_path, capsys):
     out = tmp_path / "bad"
+    assert main(["collect", "--toppled", "--out", str(out)]) == 2
+    assert "toppled acts on the last stacked object: give stacked too" in \
+        capsys.readouterr().err
     assert main(["collect", "--stacked", "magenta-on-red", "--out", str(out)]) == 2
     assert "names magenta, which is not in this scene" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exc:

@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from de_distill.sim.env import RGBStackingEnv
-from de_distill.sim.initial_state import grasp_yaw, hand_touches
+from de_distill.sim.initial_state import FLOOR_HEIGHT, grasp_yaw, hand_touches
+from de_distill.sim.task import StackTask, is_stacked
 from tests.sim.helpers import park_hand, stacked_cubes
 
 
@@ -41,4 +42,27 @@ def test_released_start_leaves_the_hand_clear_of_every_shape(object_set):
                                       "released": True})
         assert not hand_touches(env.scene)
         assert env.scene.tcp_pos()[2] > env.scene.object_vertices("red")[:, 2].max() - 0.021
+    env.close()
+
+
+@pytest.mark.parametrize("object_set", ["cubes", "set1", "set2"])
+def test_toppled_start_lays_the_top_over_beside_its_bottom(object_set):
+    """``toppled``: the stack is built, then its top lies tipped over beside its bottom, at
+    rest inside the basket, the same way for the same seed."""
+    env = RGBStackingEnv(object_set=object_set, render_images=False)
+    options = {"task": "red-on-blue", "stacked": ["red-on-blue"], "released": True}
+    for seed in range(3):
+        env.reset(seed=seed, options=options)
+        up = env.scene.data.xmat[env.scene.object_body["red"]].reshape(3, 3).T.copy()
+        env.reset(seed=seed, options=options | {"toppled": True})
+        scene = env.scene
+        assert not is_stacked(scene, StackTask("red", "blue"), ignore_robot=True)
+        red, blue = scene.object_pos("red"), scene.object_pos("blue")
+        assert np.linalg.norm(red[:2] - blue[:2]) < 0.15 and scene.object_speed("red") < 0.05
+        assert scene.object_vertices("red")[:, 2].min() > FLOOR_HEIGHT - 0.002
+        turned = scene.data.xmat[scene.object_body["red"]].reshape(3, 3).T @ up.T
+        assert np.degrees(np.arccos(np.clip((np.trace(turned) - 1) / 2, -1, 1))) > 30
+        state = scene.get_state()
+        env.reset(seed=seed, options=options | {"toppled": True})
+        np.testing.assert_array_equal(env.scene.get_state(), state)
     env.close()
