@@ -230,7 +230,8 @@ def _check_resume(cfg: CollectConfig, staging: Staging) -> None:
     mine["sets"], mine["stacked"] = list(mine["sets"]), list(mine["stacked"])
     if saved.exists():
         theirs = json.loads(saved.read_text())
-        diff = sorted(k for k in mine if theirs.get(k) != mine[k])
+        diff = sorted(k for k in mine if k in theirs and theirs[k] != mine[k])  # a missing
+        # setting came after the run was staged: it counts as the default
         if diff:
             raise ValueError(f"--resume with different settings than the staged run: "
                              f"{', '.join(diff)}; use the same flags or a new --out")

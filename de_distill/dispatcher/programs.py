@@ -96,6 +96,8 @@ class ProgramCursor:
 
     def __init__(self, program: Program, switch: str = "success", time_limit: int = 300,
                  retries: int = 0) -> None:
+        if retries < 0:
+            raise ValueError(f"retries {retries}: give 0 or a positive number of turns")
         self.program = program
         self.switch = check_switch(switch)
         self.time_limit = time_limit
@@ -118,9 +120,10 @@ class ProgramCursor:
         return self.index == len(self.program.calls) - 1
 
     @property
-    def turns(self) -> int:
-        """The most turns an episode can have: one a call, plus the retries."""
-        return len(self.program.calls) + self.retries
+    def max_turns(self) -> int:
+        """The most turns an episode can have: one a call, and for each retry the repeated
+        call and every later one again."""
+        return len(self.program.calls) * (1 + self.retries)
 
     def update(self, subtask_success: bool, standing: tuple[bool, ...] = ()) -> bool:
         """Count one step; return True when a call becomes active (the next, or one repeated).
@@ -134,6 +137,9 @@ class ProgramCursor:
         if not done or self.finished:
             return False
         if self.retries:
+            if len(standing) != len(self.program.calls):
+                raise ValueError("a cursor with retries needs standing: whether each goal "
+                                 "stack stands now")
             broken = [k for k in range(self.index + 1) if not standing[k]]
             if broken and self.repeats < self.retries:
                 self.repeats += 1

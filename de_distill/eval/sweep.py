@@ -70,8 +70,8 @@ class SweepConfig:
     """Turns a program's dispatcher may add to repeat a call whose stack does not stand when
     the call's turn ends (``dispatcher.programs.ProgramCursor``); 0: the paper's programs."""
     max_steps: int = 0
-    """Time limit of an episode (a program's: of each call); 0: the default (the
-    environment's for single pairs, ``PROGRAM_STEPS`` a call for programs)."""
+    """Time limit of an episode (a program's: of each call's turn); 0: the default (the
+    environment's for single pairs, ``PROGRAM_STEPS`` a turn for programs)."""
     out: str = ""
     """Directory caching finished cells (empty: no caching)."""
 

@@ -108,11 +108,11 @@ TOPPLE_DISTANCE = (0.03, 0.09)
 
 
 def topple(scene: Scene, name: str, beside: str, rng: np.random.Generator,
-           settle_time: float, tries: int = 5) -> None:
+           settle_time: float, tries: int = 20) -> None:
     """Tip ``name`` off ``beside`` the way a placement that did not hold falls: turned over
     about a horizontal axis, put down a few cm from ``beside``'s centre on the side it fell
-    to, raised where it would penetrate anything; settled. Drawn again (up to ``tries``
-    times) while it still rests on ``beside``."""
+    to, raised where it would penetrate anything; settled. Drawn again while it still rests
+    on ``beside``; a RuntimeError after ``tries`` draws."""
     adr = scene.object_qpos[name]
     upright = scene.data.qpos[adr + 3: adr + 7].copy()
     base = scene.get_state()
@@ -130,7 +130,7 @@ def topple(scene: Scene, name: str, beside: str, rng: np.random.Generator,
         scene.set_object_pose(name, pos, quat)
         mujoco.mj_kinematics(scene.model, scene.data)
         pos[2] += FLOOR_HEIGHT + 0.003 - scene.object_vertices(name)[:, 2].min()
-        while True:
+        for _ in range(100):  # at most 0.5 m up
             scene.set_object_pose(name, pos, quat)
             mujoco.mj_forward(scene.model, scene.data)
             if not penetrates(scene, scene.object_geom[name]):
@@ -139,6 +139,7 @@ def topple(scene: Scene, name: str, beside: str, rng: np.random.Generator,
         settle(scene, settle_time)
         if not is_stacked(scene, StackTask(name, beside), ignore_robot=True):
             return
+    raise RuntimeError(f"{name} still stands on {beside} after {tries} topples")
 
 
 def penetrates(scene: Scene, geom: int) -> bool:

@@ -70,19 +70,20 @@ def classify_failure(traces: list[CallTrace], standing: tuple[bool, ...],
     whether each goal stack stands at the end, robot contact allowed; ``held``: whether it
     holds by the benchmark's criterion (no robot contact). A turn of call K ran from its start
     to the next turn's (or the end): it ``knocked-over`` another call's stack that stood at
-    its start and not at its end; otherwise, if its own stack does not stand at its end, it
-    ``fell-off`` (formed, then lost), was ``not-stacked`` (grasped, never formed: a time-out)
-    or ``never-grasped``. All standing but not all held: the last turn's call
-    ``not-released``.
+    its start and not at its end (one no later turn was to rebuild); otherwise, if its own
+    stack does not stand at its end, it ``fell-off`` (formed, then lost), was ``not-stacked``
+    (grasped, never formed: a time-out) or ``never-grasped``. All standing but not all held:
+    the last turn's call ``not-released``.
     """
     if all(held):
         return ""
     ends = [t.held_at_start for t in traces[1:]] + [standing]
     for i, (trace, end) in enumerate(zip(traces, ends, strict=True)):
-        k = trace.call
-        if any(later.call == k for later in traces[i + 1:]):
+        k, later = trace.call, {t.call for t in traces[i + 1:]}
+        if k in later:
             continue
-        if any(trace.held_at_start[j] and not end[j] for j in range(len(end)) if j != k):
+        if any(trace.held_at_start[j] and not end[j] for j in range(len(end))
+               if j != k and j not in later):
             return f"call {k + 1}: knocked-over"
         if not end[k]:
             kind = ("fell-off" if trace.stacked else
@@ -102,7 +103,7 @@ def make_program_env(program: Program, object_set: str, call_steps: int, *,
     """An environment :func:`run_program` can run ``program`` in, ``call_steps`` a turn."""
     return RGBStackingEnv(object_set=object_set, condition=program_condition(program, condition),
                           render_images=render_images, terminate_on_success=False,
-                          max_steps=call_steps * (len(program.calls) + retries))
+                          max_steps=call_steps * len(program.calls) * (1 + retries))
 
 
 def goal_held(env: RGBStackingEnv, program: Program, *,
@@ -130,7 +131,7 @@ def run_program(env: RGBStackingEnv, policy: Teacher, program: Program, *, seed:
     if record_calls is None:
         record_calls = tuple(range(1, len(program.calls)))
     cursor = ProgramCursor(program, switch, time_limit, retries)
-    budget = time_limit * cursor.turns
+    budget = time_limit * cursor.max_turns
     if env.config.terminate_on_success or env.config.max_steps < budget:
         raise ValueError(f"program episodes need RGBStackingEnv(terminate_on_success=False, "
                          f"max_steps>={budget})")

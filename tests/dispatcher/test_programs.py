@@ -43,7 +43,7 @@ def test_cursor_switches_on_success_or_time_limit():
 def test_cursor_with_retries_repeats_the_first_stack_that_does_not_stand():
     program = make_program("two-towers", ("red", "blue", "green", "magenta"))
     cursor = ProgramCursor(program, "time", time_limit=2, retries=2)
-    assert cursor.turns == 4
+    assert cursor.max_turns == 6  # two calls, and each retry may run both again
     assert not cursor.update(True, (False, False))
     assert cursor.update(True, (False, False)) and cursor.index == 0  # fell off: again
     cursor.update(False, (True, False))
@@ -57,3 +57,7 @@ def test_cursor_with_retries_repeats_the_first_stack_that_does_not_stand():
     assert spent.update(True, (True, False)) and spent.index == 1  # the repeat broke call 2's
     assert not spent.update(True, (False, True)) and spent.finished  # no retries left
     assert not spent.update(True, (True, True))  # a finished program stays finished
+    with pytest.raises(ValueError, match="needs standing"):
+        ProgramCursor(program, "time", time_limit=1, retries=1).update(False)
+    with pytest.raises(ValueError, match="retries -1"):
+        ProgramCursor(program, retries=-1)

@@ -146,6 +146,7 @@ def test_retries_lengthen_program_episodes_and_key_the_cache(tmp_path):
     assert plain.retries == 0 and plain.mean_steps == 2 * 20
     retried = run_sweep(replace(cfg, retries=2), progress=False)[0]
     assert retried.retries == 2 and retried.mean_steps == 4 * 20 and retried.successes == 0
+    assert make_env(replace(cfg, retries=2), "cubes").config.max_steps == 2 * 3 * 20
     assert [*retried.failures.values()] == [1] and [*retried.failures][0].startswith("call 1:")
     with pytest.raises(ValueError, match="--retries -1"):
         SweepConfig(program="triple-stack", retries=-1).validate()

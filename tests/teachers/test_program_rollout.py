@@ -39,6 +39,9 @@ def _trace(call, start, grasped=False, stacked=False):
     # ... then call 2 knocked the repaired tower over: that, not the repaired fall, is named
     ([_trace(0, [0, 0], 1, 1), _trace(0, [0, 0], 1, 1), _trace(1, [1, 0], 1, 1)],
      [0, 1], [0, 1], "call 2: knocked-over"),
+    # call 2 knocked call 1's tower over; call 1's repeat rebuilt it and knocked call 2's
+    ([_trace(0, [0, 0], 1, 1), _trace(1, [1, 0], 1, 1), _trace(0, [0, 1], 1, 1)],
+     [1, 0], [1, 0], "call 1: knocked-over"),
     # call 1 fell off, and again when repeated; call 2 then built its own stack
     ([_trace(0, [0, 0], 1, 1), _trace(0, [0, 0], 1, 1), _trace(1, [0, 0], 1, 1)],
      [0, 1], [0, 1], "call 1: fell-off"),
@@ -158,7 +161,7 @@ def test_a_dispatcher_with_retries_repeats_what_does_not_stand(switch):
     """``retries``: a call whose stack does not stand when its turn ends runs again, and so
     does an earlier call whose tower a later one knocked over; without them both fail."""
     program = make_program("two-towers", ("red", "blue", "green", "magenta"))
-    env = _program_env("four-objects", max_steps=900)
+    env = _program_env("four-objects", max_steps=1200)
     call_turn = 300 if switch == "time" else HOLD_STEPS  # a successful turn, not the last call
     cases = ((_SecondTry, "call 1: never-grasped", 300 + call_turn + HOLD_STEPS),
              (_KnockOnce, "call 2: knocked-over", call_turn + HOLD_STEPS + call_turn))
