@@ -69,11 +69,12 @@ def classify_failure(traces: list[CallTrace], standing: tuple[bool, ...],
     several: only its last counts, the earlier ones were repaired or retried); ``standing``:
     whether each goal stack stands at the end, robot contact allowed; ``held``: whether it
     holds by the benchmark's criterion (no robot contact). A turn of call K ran from its start
-    to the next turn's (or the end): it ``knocked-over`` another call's stack that stood at
-    its start and not at its end (one no later turn was to rebuild); otherwise, if its own
-    stack does not stand at its end, it ``fell-off`` (formed, then lost), was ``not-stacked``
-    (grasped, never formed: a time-out) or ``never-grasped``. All standing but not all held:
-    the last turn's call ``not-released``.
+    to the next turn's (or the end): it ``knocked-over`` a stack an earlier turn built that
+    stood at its start and not at its end, unless a later turn of that call rebuilt it to
+    the end; otherwise, if its own stack does not stand at its end, it ``fell-off`` (formed,
+    then lost), was ``not-stacked`` (grasped, never formed: a time-out) or
+    ``never-grasped``. All standing but not all held: the last turn's call
+    ``not-released``.
     """
     if all(held):
         return ""
@@ -82,8 +83,9 @@ def classify_failure(traces: list[CallTrace], standing: tuple[bool, ...],
         k, later = trace.call, {t.call for t in traces[i + 1:]}
         if k in later:
             continue
-        if any(trace.held_at_start[j] and not end[j] for j in range(len(end))
-               if j != k and j not in later):
+        built = {t.call for t in traces[:i]} - {k}
+        if any(trace.held_at_start[j] and not end[j] and (j not in later or not standing[j])
+               for j in built):
             return f"call {k + 1}: knocked-over"
         if not end[k]:
             kind = ("fell-off" if trace.stacked else

@@ -42,6 +42,9 @@ def _trace(call, start, grasped=False, stacked=False):
     # call 2 knocked call 1's tower over; call 1's repeat rebuilt it and knocked call 2's
     ([_trace(0, [0, 0], 1, 1), _trace(1, [1, 0], 1, 1), _trace(0, [0, 1], 1, 1)],
      [1, 0], [1, 0], "call 1: knocked-over"),
+    # ... or did not rebuild it: the knock-over is named, not the failed repair
+    ([_trace(0, [0, 0], 1, 1), _trace(1, [1, 0], 1, 1), _trace(0, [0, 1], 1)],
+     [0, 1], [0, 1], "call 2: knocked-over"),
     # call 1 fell off, and again when repeated; call 2 then built its own stack
     ([_trace(0, [0, 0], 1, 1), _trace(0, [0, 0], 1, 1), _trace(1, [0, 0], 1, 1)],
      [0, 1], [0, 1], "call 1: fell-off"),
