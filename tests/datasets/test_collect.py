@@ -116,7 +116,8 @@ def test_resume_with_other_settings_is_refused(tmp_path, capsys):
     (staging / "config.json").write_text(json.dumps({"teacher": "scripted", "sets": ["set3"]}))
     (staging / "attempt_000000.json").write_text("{}")
     assert main(["collect", "--episodes", "2", "--out", str(out), "--resume"]) == 2
-    assert "different settings" in capsys.readouterr().err
+    # only the set differs: a setting the staged run lacks came after it, its default
+    assert "different settings than the staged run: sets;" in capsys.readouterr().err
 
 
 def test_successful_only_gives_up_clearly(tmp_path, capsys):
