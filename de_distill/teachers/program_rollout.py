@@ -105,7 +105,7 @@ def make_program_env(program: Program, object_set: str, call_steps: int, *,
     """An environment :func:`run_program` can run ``program`` in, ``call_steps`` a turn."""
     return RGBStackingEnv(object_set=object_set, condition=program_condition(program, condition),
                           render_images=render_images, terminate_on_success=False,
-                          max_steps=call_steps * len(program.calls) * (1 + retries))
+                          max_steps=call_steps * ProgramCursor(program, retries=retries).max_turns)
 
 
 def goal_held(env: RGBStackingEnv, program: Program, *,
@@ -155,6 +155,8 @@ def run_program(env: RGBStackingEnv, policy: Teacher, program: Program, *, seed:
         trace.stacked |= standing[cursor.index]
         succeeded[cursor.index] |= bool(info["success"])
         switched = cursor.update(bool(info["success"]), standing)
+        # without retries the last call runs on to the budget (the paper's programs); with
+        # them the episode ends with the last turn
         if cursor.finished and (retries or succeeded[cursor.index]):
             break
         if switched:
