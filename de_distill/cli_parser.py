@@ -438,6 +438,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also give the MLP each camera's K learnt keypoints (a spatial softmax "
                          "after the first block: where things are in the view; default 0, or "
                          "the --init-from checkpoint's)")
+    tr.add_argument("--state-delta", type=_non_negative, default=None, metavar="K",
+                    help="also give the executor how far its state moved over the last K steps "
+                         "(the hand's own motion; default 0, or the --init-from checkpoint's)")
     tr.add_argument("--shift", type=_non_negative, default=None, metavar="PX",
                     help="random-shift augmentation: each sample's views move by up to PX "
                          "pixels (default 3; 0: none)")

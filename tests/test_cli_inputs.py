@@ -97,6 +97,7 @@ FLAGS = [
     ("train", "--dataset-weights", NOT_POSITIVE_FLOAT),
     ("train", "--start-weight", NOT_POSITIVE_FLOAT), ("train", "--start-frames", NOT_POSITIVE),
     ("train", "--shift", NOT_NON_NEGATIVE), ("train", "--keypoints", NOT_NON_NEGATIVE),
+    ("train", "--state-delta", NOT_NON_NEGATIVE),
     ("finetune", "--pairs", NOT_PAIRS), ("finetune", "--sets", NOT_SETS),
     ("finetune", "--steps", NOT_POSITIVE), ("finetune", "--num-envs", NOT_POSITIVE),
     ("finetune", "--bc-coef", NOT_FLOAT), ("finetune", "--bc-grip-weight", NOT_FLOAT),

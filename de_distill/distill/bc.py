@@ -34,7 +34,9 @@ from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 from de_distill.distill.precision import autocast_bf16
 from de_distill.distill.training_data import (
     BatchSampler,
+    earlier_frames,
     episode_ends,
+    episode_starts,
     open_training_data,
     start_frame_weights,
 )
@@ -116,9 +118,9 @@ class TrainConfig:
     init_from: str = ""
     """Start from this checkpoint's weights and normalisation (a ``RUN/best``, or
     ``pretrained`` for the shipped teacher) instead of a fresh network; it must match the
-    dataset's cameras, image size and representation, and ``channels`` and ``embedding_dim``
-    ``yaw_bins``, ``chunk_size`` and ``keypoints`` where they are given (its weights fix its
-    size)."""
+    dataset's cameras, image size and representation, and ``channels``, ``embedding_dim``,
+    ``yaw_bins``, ``chunk_size``, ``keypoints`` and ``state_delta`` where they are given (its
+    weights fix its size)."""
     channels: tuple[int, ...] | None = None
     """ResNet block widths; ``None``: the network's default (8, 16, 32), or the
     ``init_from`` checkpoint's."""
@@ -135,6 +137,9 @@ class TrainConfig:
     keypoints: int | None = None
     """Learnt keypoints per camera (``ExecutorConfig.keypoints``: a spatial softmax beside
     each camera's embedding); ``None``: none, or the ``init_from`` checkpoint's."""
+    state_delta: int | None = None
+    """Also give the executor the state's change over this many steps
+    (``ExecutorConfig.state_delta``); ``None``: none, or the ``init_from`` checkpoint's."""
     cache: str = "auto"
     """Where decoded frames live while training: ``memory``, ``disk`` (``RUN/frame_cache``,
     read batch by batch; removed when the run finishes) or ``auto`` (memory when they take at
@@ -216,7 +221,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                               ("embedding_dim", cfg.embedding_dim),
                               ("yaw_bins", cfg.yaw_bins),
                               ("chunk_size", cfg.chunk_size),
-                              ("keypoints", cfg.keypoints)) if v is not None}
+                              ("keypoints", cfg.keypoints),
+                              ("state_delta", cfg.state_delta)) if v is not None}
     policy_cfg = config_cls(cameras=cameras, image_size=data.image_size, optimizer_lr=cfg.lr,
                             train_shift=cfg.shift, **size, **settings)
     torch.manual_seed(cfg.seed)
@@ -228,11 +234,16 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     # the run records the size it built (a default or the checkpoint's), as resume compares it
     cfg = replace(cfg, channels=tuple(policy.config.channels),
                   embedding_dim=policy.config.embedding_dim, yaw_bins=policy.config.yaw_bins,
-                  chunk_size=policy.config.chunk_size, keypoints=policy.config.keypoints)
+                  chunk_size=policy.config.chunk_size, keypoints=policy.config.keypoints,
+                  state_delta=policy.config.state_delta)
     if cfg.chunk_size > 1 and cfg.dagger_rounds:
         raise ValueError("--chunk-size with --dagger-rounds: the relabelled frames are single "
                          "states with no next actions; drop one of them")
+    if cfg.state_delta and cfg.dagger_rounds:
+        raise ValueError("--state-delta with --dagger-rounds: the relabelled frames are single "
+                         "states with no earlier ones; drop one of them")
     episode_end = episode_ends(episode_lengths) if cfg.chunk_size > 1 else None
+    episode_start = episode_starts(episode_lengths) if cfg.state_delta else None
     optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total_steps = cfg.steps + cfg.dagger_rounds * cfg.dagger_steps
 
@@ -265,6 +276,11 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     cache = FrameCache.build_many(data.datasets, cameras, cfg.cache,
                                   run / "frame_cache" / f"rank{rank}",
                                   progress=progress and is_main)
+    if cfg.state_delta and not cfg.init_from and step == 0:  # a new network: the data's spread
+        frames = torch.arange(len(cache))
+        moved = cache.state[frames] - cache.state[earlier_frames(frames, episode_start,
+                                                                 cfg.state_delta)]
+        policy.set_state_delta_std(moved.float().std(0))
     tb = SummaryWriter(run / "tb") if is_main else None
     gen = torch.Generator().manual_seed(cfg.seed + step + 7919 * rank)
     policy.seed_augmentation(cfg.seed + step + 7919 * rank + 1)
@@ -323,7 +339,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
             policy.train()
         idx = sampler(len(cache), cfg.batch_size, gen)
         batch = {k: v.to(accelerator.device) for k, v in
-                 frame_batch(cache, idx, cameras, episode_end, cfg.chunk_size).items()}
+                 frame_batch(cache, idx, cameras, episode_end, cfg.chunk_size, episode_start,
+                             cfg.state_delta).items()}
         # autocast here, not Accelerator(mixed_precision=...): Accelerate's state is
         # process-wide and refuses a second run in the same process with another precision
         with torch.autocast(accelerator.device.type, dtype=torch.bfloat16, enabled=bf16):

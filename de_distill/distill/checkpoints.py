@@ -102,7 +102,7 @@ def load_optimizer(path: Path, optimizer) -> dict:
 def load_run_executor(policy: str, run: Path, resume: bool) -> ExecutorPolicy:
     """The executor a fine-tuning run starts from: ``policy``, or ``run/last`` to resume;
     refuses a run that exists without ``resume``, a resume with nothing to resume, a
-    monolithic policy and an action-chunking one."""
+    monolithic policy, an action-chunking one and one reading the state's change."""
     if (run / "last").exists() and not resume:
         raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
     if resume and not (run / "last").exists():
@@ -115,4 +115,8 @@ def load_run_executor(policy: str, run: Path, resume: bool) -> ExecutorPolicy:
         raise ValueError(f"{policy} predicts chunks of {executor.config.chunk_size} actions; "
                          "fine-tuning learns one action a frame: fine-tune an executor "
                          "trained without --chunk-size")
+    if executor.config.state_delta:
+        raise ValueError(f"{policy} reads the state's change over {executor.config.state_delta} "
+                         "steps; fine-tuning gives one frame's state: fine-tune an executor "
+                         "trained without --state-delta")
     return executor

@@ -43,6 +43,13 @@ class ExecutorConfig(PreTrainedConfig):
     ``chunk_size - 1`` (action chunking, as ACT): trained on each frame's next actions within
     its episode; it acts with the temporal ensemble of every chunk that covers the step.
     1: the current action only. Checkpoints saved before this field existed load with 1."""
+    state_delta: int = 0
+    """Also read how far ``observation.state`` moved over the last ``state_delta`` steps (the
+    hand's and fingers' own motion, which one frame does not show), standardised by its
+    spread in the training data; 0: the current state only. The policy keeps the earlier
+    states itself when it acts; in training a batch's state is (B, 2, S): the state
+    ``state_delta`` steps back (an episode's first frame where there is none), then the
+    current one. Checkpoints saved before this field existed load with 0."""
     chunk_decay: float = 0.01
     """Temporal ensemble weights ``exp(-chunk_decay * i)``, ``i`` = 0 for the oldest chunk
     covering the step (ACT's m): 0 averages the chunks alike, positive favours the oldest,
@@ -91,6 +98,9 @@ class ExecutorConfig(PreTrainedConfig):
         if self.chunk_size > 1 and self.yaw_bins:
             raise ValueError("yaw_bins classify the current yaw rate only: give chunk_size 1 "
                              "or yaw_bins 0")
+        if self.state_delta < 0:
+            raise ValueError(f"state_delta must be 0 (none) or a number of steps, got "
+                             f"{self.state_delta}")
         if self.image_size % 16:
             raise ValueError(f"image_size must be a multiple of 16, got {self.image_size}")
         if not self.input_features:

@@ -56,11 +56,17 @@ class ExecutorPolicy(PreTrainedPolicy):
 
             adopt_views(config, dataset_meta.root)
         super().__init__(config)
-        self.net = StudentNet(len(config.cameras), config.image_size, config.state_dim,
+        state_inputs = config.state_dim * (2 if config.state_delta else 1)
+        self.net = StudentNet(len(config.cameras), config.image_size, state_inputs,
                               config.channels, config.embedding_dim, config.hidden_dim,
                               config.yaw_bins, config.chunk_size, config.keypoints)
         self.register_buffer("state_mean", torch.zeros(config.state_dim))
         self.register_buffer("state_std", torch.ones(config.state_dim))
+        if config.state_delta:  # only then: older checkpoints hold no such buffer
+            self.register_buffer("state_delta_std", torch.ones(config.state_dim))
+        self._states: list[torch.Tensor] = []
+        """The states of this episode's last ``state_delta`` steps before the current one,
+        oldest first (acting with ``state_delta``)."""
         self._grip_generator = torch.Generator().manual_seed(0)
         self._shift_generator = torch.Generator().manual_seed(0)
         self._chunks: list[torch.Tensor] = []
@@ -73,6 +79,11 @@ class ExecutorPolicy(PreTrainedPolicy):
     def set_state_stats(self, mean, std) -> None:
         self.state_mean.copy_(torch.as_tensor(mean, dtype=torch.float32).reshape(-1))
         self.state_std.copy_(torch.as_tensor(std, dtype=torch.float32).reshape(-1).clamp_min(1e-3))
+
+    def set_state_delta_std(self, std) -> None:
+        """How far the state moves over ``state_delta`` steps in the training data."""
+        self.state_delta_std.copy_(torch.as_tensor(std, dtype=torch.float32).reshape(-1)
+                                   .clamp_min(1e-3))
 
     def normalise_state(self, state: torch.Tensor) -> torch.Tensor:
         """Proprioception as the network sees it: standardised with the dataset's statistics
@@ -92,7 +103,29 @@ class ExecutorPolicy(PreTrainedPolicy):
                              f"{images.shape[-1]}x{images.shape[-2]}: give {size}x{size} "
                              f"frames (e.g. --env.image_size={size})")
         # uint8 images become float in the network, after rearranging
-        return images, self.normalise_state(batch["observation.state"])
+        state = batch["observation.state"]
+        if not self.config.state_delta:
+            return images, self.normalise_state(state)
+        if state.dim() == 2:
+            if self.training:
+                raise ValueError(f"the {self.name} policy with state_delta "
+                                 f"{self.config.state_delta} trains on each frame's state and "
+                                 "the one that many steps before, (B, 2, S): de-distill train "
+                                 "gives them")
+            earlier = self._remember(state)
+        else:
+            earlier, state = state[:, 0], state[:, -1]
+        delta = (state.float() - earlier.float()) / self.state_delta_std
+        return images, torch.cat([self.normalise_state(state), delta], 1)
+
+    def _remember(self, state: torch.Tensor) -> torch.Tensor:
+        """Acting: the state ``state_delta`` steps before this one (the episode's first while
+        there is none), keeping this one; call once a step, as ``predict``."""
+        if self._states and self._states[-1].shape[0] != state.shape[0]:
+            self._states.clear()  # another batch of environments: a new episode
+        earlier = self._states[0] if self._states else state
+        self._states = [*self._states, state][-self.config.state_delta:]
+        return earlier
 
     def seed_augmentation(self, seed: int) -> None:
         """Seed the training-time random shifts (a resumed run re-seeds from its step)."""
@@ -163,10 +196,11 @@ class ExecutorPolicy(PreTrainedPolicy):
         return torch.cat([velocity, torch.where(grip_logit > 0, 1.0, -1.0).unsqueeze(-1)], -1)
 
     def reset(self) -> None:
-        """Start an episode: re-seed the grip draws and forget the last chunks (otherwise
-        stateless between steps)."""
+        """Start an episode: re-seed the grip draws and forget the last chunks and states
+        (otherwise stateless between steps)."""
         self._grip_generator.manual_seed(0)
         self._chunks = []
+        self._states = []
 
     def get_optim_params(self):
         return self.parameters()

@@ -99,6 +99,18 @@ def episode_ends(episode_lengths: list[list[int]]) -> torch.Tensor:
     return torch.repeat_interleave(torch.cumsum(lengths, 0) - 1, lengths)
 
 
+def episode_starts(episode_lengths: list[list[int]]) -> torch.Tensor:
+    """Each frame's first frame of its episode, laid out as for :func:`episode_ends`."""
+    lengths = torch.tensor([n for dataset in episode_lengths for n in dataset], dtype=torch.long)
+    return torch.repeat_interleave(torch.cumsum(lengths, 0) - lengths, lengths)
+
+
+def earlier_frames(idx: torch.Tensor, episode_start: torch.Tensor, steps: int) -> torch.Tensor:
+    """The frames ``steps`` before ``idx`` in their episodes, or the episodes' first where
+    they start later (LeRobot pads observation histories so)."""
+    return torch.maximum(idx - steps, episode_start[idx])
+
+
 class BatchSampler:
     """Frame indices of each training batch from a frame cache whose first frames are the
     datasets' (``lengths`` of them, in order): uniform over every frame the cache holds, or,

@@ -357,3 +357,45 @@ def test_chunk_size_trains_a_chunking_executor_that_acts_and_refuses_what_it_can
     assert main(["finetune", "--policy", str(run / "last"), "--out", str(tmp_path / "ft")]) == 2
     assert "predicts chunks of 4 actions" in capsys.readouterr().err
     assert not (tmp_path / "ft").exists()
+
+
+def test_state_delta_trains_on_the_states_change_and_refuses_what_it_cannot(views, tmp_path,
+                                                                             capsys):
+    """``--state-delta 2``: the network reads the state and its change over two steps,
+    standardised by that change's spread over the dataset's frames (within each episode),
+    kept through --init-from; DAgger and fine-tuning, which give one state a frame, refuse it
+    in one line."""
+    from de_distill.distill.training_data import earlier_frames, episode_starts
+
+    flags = ["--dataset", str(views), "--batch-size", "8", "--eval-every", "0",
+             "--no-final-eval", "--steps", "2"]
+    run = tmp_path / "delta"
+    assert main(["train", *flags, "--out", str(run), "--state-delta", "2"]) == 0
+    policy = load_policy(run / "last")
+    assert policy.config.state_delta == 2
+    assert policy.net.mlp[0].in_features == 8 * len(policy.config.cameras) + 2 * 8
+    assert json.loads((run / "train_config.json").read_text())["state_delta"] == 2
+    dataset = open_dataset(views)
+    state = torch.as_tensor(np.stack(dataset.hf_dataset["observation.state"])).float()
+    every = torch.arange(len(state))
+    earlier = earlier_frames(every, episode_starts([list(dataset.meta.episodes["length"])]), 2)
+    torch.testing.assert_close(policy.state_delta_std,
+                               (state - state[earlier]).std(0).clamp_min(1e-3))
+    kept = tmp_path / "kept"
+    assert main(["train", *flags, "--out", str(kept), "--init-from", str(run / "last")]) == 0
+    assert load_policy(kept / "last").config.state_delta == 2
+    torch.testing.assert_close(load_policy(kept / "last").state_delta_std,
+                               policy.state_delta_std)
+    capsys.readouterr()
+    for name, more, message in (
+            ("dagger", ["--state-delta", "2", "--dagger-rounds", "1"],
+             "--state-delta with --dagger-rounds"),
+            ("other", ["--init-from", str(run / "last"), "--state-delta", "0"],
+             "has state_delta 2, not the 0")):
+        assert main(["train", *flags, "--out", str(tmp_path / name), *more]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / name).exists()
+    assert main(["finetune", "--policy", str(run / "last"), "--out", str(tmp_path / "ft")]) == 2
+    assert "reads the state's change over 2 steps" in capsys.readouterr().err
+    assert not (tmp_path / "ft").exists()

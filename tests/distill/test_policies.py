@@ -306,3 +306,43 @@ def test_without_chunking_the_loss_is_the_per_frame_one_of_earlier_checkpoints()
                                                                    (action[:, 4] > 0).float())
     torch.testing.assert_close(policy.forward(batch)[0], want)
     assert policy.net.mlp[-1].out_features == 5 and policy.config.action_delta_indices is None
+
+
+def test_a_state_delta_policy_acts_on_the_states_it_remembers_as_it_was_trained(tmp_path):
+    """``state_delta`` K: acting one state a step, the network gets what training gives it
+    for the same episode, the state K steps back (the episode's first while younger) beside
+    the current one; reset() forgets; the motion reaches the action; the statistics of the
+    change travel with the checkpoint, and one state per frame in training is refused."""
+    torch.manual_seed(0)
+    k = 2
+    policy = ExecutorPolicy(ExecutorConfig(state_delta=k, grip_sampling=False)).eval()
+    assert policy.net.mlp[0].in_features == 8 * len(policy.config.cameras) + 2 * 8
+    policy.set_state_delta_std(torch.full((8,), 0.5))
+    batch = _batch(2)
+    states = torch.randn(6, 2, 8)
+
+    def net_input(earlier, now):
+        return policy._inputs(batch | {"observation.state": torch.stack([earlier, now], 1)})[1]
+
+    for _episode in range(2):
+        for t in range(6):
+            acting = policy._inputs(batch | {"observation.state": states[t]})[1]
+            torch.testing.assert_close(acting, net_input(states[max(t - k, 0)], states[t]))
+        policy.reset()
+    delta = net_input(states[0], states[3])[:, 8:]
+    torch.testing.assert_close(delta, (states[3] - states[0]) / 0.5)
+    # the same current state, different earlier ones: different actions
+    images = policy._inputs(batch | {"observation.state": states[0]})[0]
+    moving = policy.net(images, net_input(states[1], states[0]))[0]
+    still = policy.net(images, net_input(states[0], states[0]))[0]
+    assert not torch.allclose(moving, still)
+    policy.save_pretrained(tmp_path / "delta")
+    loaded = load_policy(tmp_path / "delta")
+    assert loaded.config.state_delta == k
+    torch.testing.assert_close(loaded.state_delta_std, torch.full((8,), 0.5))
+    assert "state_delta_std" not in ExecutorPolicy(ExecutorConfig()).state_dict()
+    policy.train()
+    with pytest.raises(ValueError, match=r"trains on each frame's state and the one that many"):
+        policy.forward(_batch(2))
+    with pytest.raises(ValueError, match="state_delta must be 0"):
+        ExecutorConfig(state_delta=-1)
