@@ -124,7 +124,7 @@ class ExecutorPolicy(PreTrainedPolicy):
         if self._states and self._states[-1].shape[0] != state.shape[0]:
             self._states.clear()  # another batch of environments: a new episode
         earlier = self._states[0] if self._states else state
-        self._states = [*self._states, state][-self.config.state_delta:]
+        self._states = [*self._states, state.clone()][-self.config.state_delta:]
         return earlier
 
     def seed_augmentation(self, seed: int) -> None:
