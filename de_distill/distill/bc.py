@@ -277,10 +277,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                                   run / "frame_cache" / f"rank{rank}",
                                   progress=progress and is_main)
     if cfg.state_delta and not cfg.init_from and step == 0:  # a new network: the data's spread
-        frames = torch.arange(len(cache))
-        moved = cache.state[frames] - cache.state[earlier_frames(frames, episode_start,
-                                                                 cfg.state_delta)]
-        policy.set_state_delta_std(moved.float().std(0))
+        earlier = earlier_frames(torch.arange(len(cache)), episode_start, cfg.state_delta)
+        policy.set_state_delta_std((cache.state - cache.state[earlier]).std(0))
     tb = SummaryWriter(run / "tb") if is_main else None
     gen = torch.Generator().manual_seed(cfg.seed + step + 7919 * rank)
     policy.seed_augmentation(cfg.seed + step + 7919 * rank + 1)

@@ -34,6 +34,11 @@ def with_grip(velocity: torch.Tensor, close_probability: torch.Tensor,
     return torch.cat([velocity, torch.where(close, 1.0, -1.0).unsqueeze(1)], dim=1)
 
 
+def _spread(std) -> torch.Tensor:
+    """A standard deviation to divide by: float32, flat, at least 1e-3 (a constant feature)."""
+    return torch.as_tensor(std, dtype=torch.float32).reshape(-1).clamp_min(1e-3)
+
+
 class ExecutorPolicy(PreTrainedPolicy):
     """Behaviour-cloned executor: tanh velocities (MSE), an open/close grip (BCE) and, with
     ``yaw_bins``, the wrist yaw rate as a class too (cross-entropy on two-hot labels); with
@@ -78,12 +83,11 @@ class ExecutorPolicy(PreTrainedPolicy):
 
     def set_state_stats(self, mean, std) -> None:
         self.state_mean.copy_(torch.as_tensor(mean, dtype=torch.float32).reshape(-1))
-        self.state_std.copy_(torch.as_tensor(std, dtype=torch.float32).reshape(-1).clamp_min(1e-3))
+        self.state_std.copy_(_spread(std))
 
     def set_state_delta_std(self, std) -> None:
         """How far the state moves over ``state_delta`` steps in the training data."""
-        self.state_delta_std.copy_(torch.as_tensor(std, dtype=torch.float32).reshape(-1)
-                                   .clamp_min(1e-3))
+        self.state_delta_std.copy_(_spread(std))
 
     def normalise_state(self, state: torch.Tensor) -> torch.Tensor:
         """Proprioception as the network sees it: standardised with the dataset's statistics
