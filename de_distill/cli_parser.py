@@ -24,6 +24,7 @@ from de_distill.distill.choices import (
     FRAME_CACHES,
     MIXED_PRECISION,
     RELABELS,
+    TRAIN_LOSSES,
 )
 from de_distill.sim.env import CONDITIONS, EnvConfig
 from de_distill.sim.objects import OBJECT_SETS, check_object_set
@@ -444,6 +445,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--shift", type=_non_negative, default=None, metavar="PX",
                     help="random-shift augmentation: each sample's views move by up to PX "
                          "pixels (default 3; 0: none)")
+    tr.add_argument("--loss", choices=TRAIN_LOSSES, default=None,
+                    help="how the predicted velocities are scored: mse (default) or l1 (the "
+                         "mean absolute error, ACT's: the median of what the data does, not "
+                         "its mean)")
     tr.add_argument("--seed", type=int, default=0, help="seed of weights and batches")
     tr.add_argument("--mixed-precision", choices=MIXED_PRECISION, default="no",
                     help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX, slower "

@@ -79,6 +79,9 @@ class TrainConfig:
     """AdamW weight decay."""
     shift: int = 3
     """Random-shift augmentation: each sample moves by up to this many pixels."""
+    loss: str = "mse"
+    """How the predicted velocities are scored: ``mse`` or ``l1`` (``ExecutorConfig.train_loss``);
+    a run from ``init_from`` trains with this one, whatever its checkpoint was trained with."""
     eval_every: int = 1000
     """Steps between closed-loop evaluations (0: only at the end)."""
     final_eval: bool = True
@@ -173,6 +176,7 @@ def _initial_policy(path: Path, expected: ExecutorConfig, size: dict) -> Executo
     # what the new data says: its task, the segmentation backend it was rendered with
     got.trained_task, got.backend = expected.trained_task, expected.backend
     got.optimizer_lr, got.train_shift = expected.optimizer_lr, expected.train_shift
+    got.train_loss = expected.train_loss
     return policy
 
 
@@ -224,7 +228,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                               ("keypoints", cfg.keypoints),
                               ("state_delta", cfg.state_delta)) if v is not None}
     policy_cfg = config_cls(cameras=cameras, image_size=data.image_size, optimizer_lr=cfg.lr,
-                            train_shift=cfg.shift, **size, **settings)
+                            train_shift=cfg.shift, train_loss=cfg.loss, **size, **settings)
     torch.manual_seed(cfg.seed)
     if cfg.init_from:
         policy = _initial_policy(PRETRAINED_DIR if cfg.init_from == "pretrained"

@@ -15,5 +15,7 @@ CELL_SAMPLINGS = ("uniform", "failure")
 RELABELS = ("", "scripted")
 """``SelfImitationConfig.relabel``: the executor's own successful actions, or the scripted
 expert's labels of every visited state (DAgger)."""
+TRAIN_LOSSES = ("mse", "l1")
+"""``ExecutorConfig.train_loss``: how BC scores the predicted velocities."""
 FRAME_CACHES = ("memory", "disk", "auto")
 """Where BC and self-imitation keep decoded frames (see ``distill.frame_cache``)."""

@@ -9,6 +9,7 @@ from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 from lerobot.optim.optimizers import AdamWConfig
 from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 
+from de_distill.distill.choices import TRAIN_LOSSES
 from de_distill.sim.arena import CAMERA_NAMES
 from de_distill.sim.env import STATE_NAMES
 
@@ -73,6 +74,13 @@ class ExecutorConfig(PreTrainedConfig):
     """Random-shift augmentation in training: ``forward()`` in train mode moves each sample's
     views by up to this many pixels (zero fill), whichever trainer calls it
     (``TrainConfig.shift`` and ``SelfImitationConfig.shift`` set it)."""
+    train_loss: str = "mse"
+    """How ``forward()`` scores the predicted velocities against the data's: ``mse`` (the
+    mean squared error) or ``l1`` (the mean absolute error, ACT's: it fits the median of
+    what the data does in a state rather than the mean, so two ways the demonstrations go
+    are not averaged into one). The grip's cross-entropy is added either way, weighted 0.1
+    (``TrainConfig.loss`` sets it). Checkpoints saved before this field existed load with
+    ``mse``."""
     optimizer_lr: float = 1e-3
     """AdamW learning rate (LeRobot optimizer preset)."""
     optimizer_weight_decay: float = 1e-4
@@ -101,6 +109,9 @@ class ExecutorConfig(PreTrainedConfig):
         if self.state_delta < 0:
             raise ValueError(f"state_delta must be 0 (none) or a number of steps, got "
                              f"{self.state_delta}")
+        if self.train_loss not in TRAIN_LOSSES:
+            raise ValueError(f"train_loss must be one of {', '.join(TRAIN_LOSSES)}, got "
+                             f"{self.train_loss!r}")
         if self.image_size % 16:
             raise ValueError(f"image_size must be a multiple of 16, got {self.image_size}")
         if not self.input_features:

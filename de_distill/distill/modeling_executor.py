@@ -152,10 +152,13 @@ class ExecutorPolicy(PreTrainedPolicy):
         valid = torch.ones(action.shape[:2], device=action.device) if pad is None \
             else (~pad.bool()).float()
         n = valid.sum()
-        mse = (((velocity - action[..., :4]) ** 2).mean(-1) * valid).sum() / n
+        error = velocity - action[..., :4]
+        error = error.abs() if self.config.train_loss == "l1" else error ** 2
+        fit = (error.mean(-1) * valid).sum() / n
         bce = (F.binary_cross_entropy_with_logits(grip_logit, (action[..., 4] > 0).float(),
                                                   reduction="none") * valid).sum() / n
-        loss, parts = mse + 0.1 * bce, {"mse": mse.item(), "grip_bce": bce.item()}
+        loss, parts = fit + 0.1 * bce, {self.config.train_loss: fit.item(),
+                                        "grip_bce": bce.item()}
         if self.config.yaw_bins:
             labels = two_hot(action[:, 0, 3], self.config.yaw_bins)
             yaw_ce = -(labels * F.log_softmax(yaw_logits, dim=1)).sum(1).mean()

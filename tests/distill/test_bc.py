@@ -332,9 +332,11 @@ def test_chunk_size_trains_a_chunking_executor_that_acts_and_refuses_what_it_can
         assert policy.eval().forward(batch)[0] < 0.7 * fresh.forward(batch)[0]
     kept = tmp_path / "kept"
     assert main(["train", *flags[:-2], "--out", str(kept), "--steps", "1", "--shift", "0",
-                 "--init-from", str(run / "last")]) == 0
+                 "--loss", "l1", "--init-from", str(run / "last")]) == 0
     assert load_policy(kept / "last").config.chunk_size == 4
     assert (policy.config.train_shift, load_policy(kept / "last").config.train_shift) == (3, 0)
+    assert (policy.config.train_loss, load_policy(kept / "last").config.train_loss) == ("mse",
+                                                                                       "l1")
     env = RGBStackingEnv(object_set="cubes")
     obs, _ = env.reset(seed=1)
     teacher = StudentTeacher(policy)

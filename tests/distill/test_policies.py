@@ -308,6 +308,27 @@ def test_without_chunking_the_loss_is_the_per_frame_one_of_earlier_checkpoints()
     assert policy.net.mlp[-1].out_features == 5 and policy.config.action_delta_indices is None
 
 
+def test_an_l1_policy_scores_its_velocities_by_their_absolute_error(tmp_path):
+    torch.manual_seed(0)
+    policy = ExecutorPolicy(ExecutorConfig(train_shift=0, train_loss="l1", chunk_size=2))
+    batch = _batch(5)
+    batch["action"] = torch.rand(5, 2, 5) * 2 - 1
+    velocity, grip_logit, _ = policy.net.chunk_heads(*policy._inputs(batch))
+    action = batch["action"]
+    l1 = torch.nn.functional.l1_loss(velocity, action[..., :4])
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(grip_logit,
+                                                               (action[..., 4] > 0).float())
+    loss, parts = policy.forward(batch)
+    torch.testing.assert_close(loss, l1 + 0.1 * bce)
+    assert set(parts) == {"l1", "grip_bce"} and parts["l1"] == pytest.approx(l1.item())
+    assert loss.item() != pytest.approx(ExecutorPolicy(
+        ExecutorConfig(train_shift=0, chunk_size=2)).forward(batch)[0].item())
+    policy.save_pretrained(tmp_path / "ckpt")
+    assert load_policy(tmp_path / "ckpt").config.train_loss == "l1"
+    with pytest.raises(ValueError, match="train_loss must be one of mse, l1, got 'huber'"):
+        ExecutorConfig(train_loss="huber")
+
+
 def test_a_state_delta_policy_acts_on_the_states_it_remembers_as_it_was_trained(tmp_path):
     """``state_delta`` K: acting one state a step, the network gets what training gives it
     for the same episode, the state K steps back (the episode's first while younger) beside
