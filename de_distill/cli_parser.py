@@ -305,6 +305,10 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--vcodec", choices=VIDEO_CODECS, default="h264", help="video encoder")
     co.add_argument("--image-size", type=_positive, default=64, help="camera resolution")
     co.add_argument("--successful-only", action="store_true", help="keep successful episodes")
+    co.add_argument("--action-noise", type=float, default=0.0, metavar="SIGMA",
+                    help="add Gaussian noise of this std to the teacher's velocities before they "
+                         "are stepped, recording its own actions (DART: states beside its path, "
+                         "labelled with its corrections)")
     co.add_argument("--workers", type=_positive, default=1, help="rollout processes")
     _add_ray_flag(co)
     co.add_argument("--seed", type=int, default=0, help="seed of the first attempt")

@@ -74,6 +74,11 @@ class CollectConfig:
     """Attempt ``a`` uses seed ``seed + a``."""
     successful_only: bool = False
     """Keep only successful episodes (attempts continue until ``episodes`` are kept)."""
+    action_noise: float = 0.0
+    """Standard deviation of Gaussian noise added to the teacher's velocities (not its grip)
+    before the environment steps them, while the dataset records the teacher's own action
+    (DART, Laskey et al. 2017): the episodes then visit states beside the teacher's path,
+    labelled with how it would correct them. 0: the teacher's actions as they are."""
     use_videos: bool = True
     """Store cameras as video (``False``: lossless PNG images)."""
     vcodec: str = "h264"
@@ -96,6 +101,9 @@ class CollectConfig:
     def validate(self) -> None:
         if self.episodes < 1:
             raise ValueError("--episodes must be at least 1")
+        if not 0 <= self.action_noise <= 1:
+            raise ValueError(f"--action-noise must be between 0 and 1 (a share of the full "
+                             f"speed), got {self.action_noise}")
         if self.starts and (self.stacked or self.released or self.toppled):
             raise ValueError("--starts continues from recorded states: give it without "
                              "--stacked, --released or --toppled")
@@ -153,8 +161,11 @@ def _attempt(cfg: CollectConfig, attempt: int) -> _Attempt:
 
 
 FINISHED_SETTINGS = ("teacher", "sets", "task", "stacked", "released", "toppled", "starts",
-                     "condition", "episodes", "seed", "successful_only")
+                     "condition", "episodes", "seed", "successful_only", "action_noise")
 """What a finished dataset must have been collected with for ``--resume`` to accept it."""
+
+NOISE_STREAM = 0xDA27
+"""Mixed into an attempt's seed for its ``action_noise`` draws (apart from the scene's)."""
 
 _WORKER_ENVS: dict[tuple, RGBStackingEnv] = {}
 
@@ -179,6 +190,7 @@ def rollout_attempt(cfg: CollectConfig, attempt: int) -> tuple[EpisodeMeta, dict
     task, seed = start.options["task"], start.seed
     obs, info = env.reset(seed=seed, options=start.options)
     teacher.reset(task)
+    noise = np.random.default_rng([seed, NOISE_STREAM])
     rows: dict[str, list] = {k: [] for k in (STATE, PHYSICS, ACTION, REWARD, SUCCESS, DONE)}
     rows.update({camera_key(c): [] for c in CAMERA_NAMES})
     for step in range(env.config.max_steps):
@@ -188,6 +200,9 @@ def rollout_attempt(cfg: CollectConfig, attempt: int) -> tuple[EpisodeMeta, dict
         rows[STATE].append(obs["state"])
         rows[PHYSICS].append(obs["physics"])
         rows[ACTION].append(action)
+        if cfg.action_noise:
+            action = action.copy()
+            action[:4] += noise.normal(0.0, cfg.action_noise, 4).astype(np.float32)
         obs, reward, terminated, truncated, info = env.step(action)
         rows[REWARD].append([reward])
         rows[SUCCESS].append([info["success"]])
@@ -336,7 +351,8 @@ def collect(cfg: CollectConfig, progress: bool = True) -> Path:
             "stacked": list(cfg.stacked), "released": cfg.released, "toppled": cfg.toppled,
             "starts": cfg.starts,
             "condition": cfg.scene_condition(),
-            "successful_only": cfg.successful_only, "seed": cfg.seed, "extra": cfg.extra}
+            "successful_only": cfg.successful_only, "action_noise": cfg.action_noise,
+            "seed": cfg.seed, "extra": cfg.extra}
     path = writer.finish(info)
     shutil.rmtree(staging.root)
     return path

@@ -69,6 +69,34 @@ def test_recorded_values_round_trip(source):
     assert not any(bool(ds[i]["next.done"]) for i in range(start, start + meta["length"] - 1))
 
 
+def test_action_noise_moves_the_episode_off_the_teachers_path_but_records_its_labels(
+        source, tmp_path, capsys):
+    """DART: the environment steps the noisy action, the dataset keeps the expert's own one,
+    which is still the expert's function of the recorded state, and the noise replays."""
+    out = tmp_path / "dart"
+    flags = ["collect", "--sets", "cubes", "--seed", "0", "--episodes", "1", "--images",
+             "--action-noise", "0.3"]
+    assert main([*flags, "--out", str(out)]) == 0
+    assert read_metadata(out)["action_noise"] == 0.3
+    noisy, clean = _load(out), _load(source)
+    env = RGBStackingEnv()
+    env.reset(seed=0)
+    task = StackTask.parse(read_metadata(out)["episodes"][0]["task"])
+    for i in (0, 10, 30, 60):
+        env.scene.set_state(noisy[i][PHYSICS].numpy())
+        np.testing.assert_allclose(noisy[i][ACTION].numpy(), expert_action(env.scene, task),
+                                   atol=1e-5)
+    np.testing.assert_array_equal(noisy[0][ACTION].numpy(), clean[0][ACTION].numpy())
+    assert not np.allclose(noisy[10][PHYSICS].numpy(), clean[10][PHYSICS].numpy(), atol=1e-3)
+    again = tmp_path / "dart_again"
+    assert main([*flags, "--out", str(again)]) == 0
+    np.testing.assert_array_equal(_load(again).hf_dataset[PHYSICS], noisy.hf_dataset[PHYSICS])
+    assert main([*flags, "--out", str(out), "--resume", "--action-noise", "0.1"]) == 2
+    assert "action_noise 0.3 (now 0.1)" in capsys.readouterr().err
+    assert main([*flags[:-1], "2", "--out", str(tmp_path / "bad")]) == 2
+    assert "--action-noise must be between 0 and 1" in capsys.readouterr().err
+
+
 def _staged(out: Path) -> int:
     return len(list(staging_path(out).glob("attempt_*.json")))
 
