@@ -321,8 +321,10 @@ def test_an_l1_policy_scores_its_velocities_by_their_absolute_error(tmp_path):
     loss, parts = policy.forward(batch)
     torch.testing.assert_close(loss, l1 + 0.1 * bce)
     assert set(parts) == {"l1", "grip_bce"} and parts["l1"] == pytest.approx(l1.item())
-    assert loss.item() != pytest.approx(ExecutorPolicy(
-        ExecutorConfig(train_shift=0, chunk_size=2)).forward(batch)[0].item())
+    policy.config.train_loss = "mse"  # the same weights, scored by the squared error
+    mse = torch.nn.functional.mse_loss(velocity, action[..., :4])
+    torch.testing.assert_close(policy.forward(batch)[0], mse + 0.1 * bce)
+    policy.config.train_loss = "l1"
     policy.save_pretrained(tmp_path / "ckpt")
     assert load_policy(tmp_path / "ckpt").config.train_loss == "l1"
     with pytest.raises(ValueError, match="train_loss must be one of mse, l1, got 'huber'"):
