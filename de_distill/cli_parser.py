@@ -101,6 +101,17 @@ def _fraction(value: str) -> float:
     return number
 
 
+def _decay(value: str) -> float:
+    try:
+        number = float(value)
+    except ValueError:
+        number = -1.0
+    if not 0.0 <= number < 1.0:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a decay in [0, 1); write e.g. "
+                                         "0.999 (0: none)")
+    return number
+
+
 def _task(value: str) -> str:
     try:
         return parse_task(value).text
@@ -453,6 +464,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="how the predicted velocities are scored: mse (default) or l1 (the "
                          "mean absolute error, ACT's: the median of what the data does, not "
                          "its mean)")
+    tr.add_argument("--ema-decay", type=_decay, default=0.0, metavar="D",
+                    help="evaluate and publish an exponential moving average of the weights "
+                         "with this decay, e.g. 0.999 (default 0: the last step's weights)")
     tr.add_argument("--seed", type=int, default=0, help="seed of weights and batches")
     tr.add_argument("--mixed-precision", choices=MIXED_PRECISION, default="no",
                     help="bf16: bfloat16 autocast (~1.5x faster on CPUs with AMX, slower "

@@ -54,6 +54,8 @@ NOT_TEACHER = st.one_of(WORDS.filter(lambda v: v not in ("scripted", "pretrained
 
 NOT_POSITIVE_FLOAT = st.one_of(NOT_FLOAT, st.floats(max_value=0).map(str), st.just("nan"),
                                st.just("inf"))
+NOT_DECAY = st.one_of(NOT_FLOAT, st.floats(max_value=-1e-6).map(str),
+                     st.floats(min_value=1).map(str), st.just("nan"))
 NOT_CHECKPOINT = st.one_of(WORDS.filter(lambda v: v != "pretrained"), st.just("/nonexistent"))
 
 
@@ -97,7 +99,7 @@ FLAGS = [
     ("train", "--dataset-weights", NOT_POSITIVE_FLOAT),
     ("train", "--start-weight", NOT_POSITIVE_FLOAT), ("train", "--start-frames", NOT_POSITIVE),
     ("train", "--shift", NOT_NON_NEGATIVE), ("train", "--keypoints", NOT_NON_NEGATIVE),
-    ("train", "--state-delta", NOT_NON_NEGATIVE),
+    ("train", "--state-delta", NOT_NON_NEGATIVE), ("train", "--ema-decay", NOT_DECAY),
     ("finetune", "--pairs", NOT_PAIRS), ("finetune", "--sets", NOT_SETS),
     ("finetune", "--steps", NOT_POSITIVE), ("finetune", "--num-envs", NOT_POSITIVE),
     ("finetune", "--bc-coef", NOT_FLOAT), ("finetune", "--bc-grip-weight", NOT_FLOAT),

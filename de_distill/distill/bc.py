@@ -23,7 +23,12 @@ from tqdm import tqdm
 from de_distill.datasets.staging import write_npz
 from de_distill.distill import ARCHITECTURES
 from de_distill.distill.batches import frame_batch
-from de_distill.distill.checkpoints import load_optimizer, save_checkpoint
+from de_distill.distill.checkpoints import (
+    load_optimizer,
+    load_trained_weights,
+    save_checkpoint,
+    trained_weights_extra,
+)
 from de_distill.distill.choices import ARCHITECTURE_NAMES
 from de_distill.distill.configuration_executor import ExecutorConfig
 from de_distill.distill.dagger import dagger_round
@@ -40,6 +45,7 @@ from de_distill.distill.training_data import (
     open_training_data,
     start_frame_weights,
 )
+from de_distill.distill.weight_average import WeightAverage
 from de_distill.locking import writes_output
 from de_distill.resume import report_run_complete
 from de_distill.sim.env import RGBStackingEnv
@@ -82,6 +88,10 @@ class TrainConfig:
     loss: str = "mse"
     """How the predicted velocities are scored: ``mse`` or ``l1`` (``ExecutorConfig.train_loss``);
     a run from ``init_from`` trains with this one, whatever its checkpoint was trained with."""
+    ema_decay: float = 0.0
+    """Keep an exponential moving average of the weights with this decay (0: none) and
+    evaluate and publish it in ``best/`` and ``last/`` (``distill.weight_average``);
+    ``last/extra.safetensors`` keeps the trained weights, from which ``--resume`` goes on."""
     eval_every: int = 1000
     """Steps between closed-loop evaluations (0: only at the end)."""
     final_eval: bool = True
@@ -198,6 +208,11 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     run = Path(cfg.out)
     if (run / "last").exists() and not cfg.resume:
         raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
+    if cfg.resume and (run / "last").exists():
+        made = json.loads((run / "train_config.json").read_text()).get("ema_decay", 0.0)
+        if made != cfg.ema_decay:
+            raise ValueError(f"--resume: {run} was trained with --ema-decay {made}, not "
+                             f"{cfg.ema_decay}; resume with --ema-decay {made}")
     if cfg.dataset_weights and cfg.dagger_rounds:
         raise ValueError("--dataset-weights with --dagger-rounds: DAgger's frames would have "
                          "no share of the batches; drop one of them")
@@ -256,12 +271,18 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
 
     schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, cosine)
     step, best, history = 0, -1.0, []
+    average = WeightAverage(policy, cfg.ema_decay) if cfg.ema_decay else None
     if cfg.resume and (run / "last").exists():
         policy = policy_cls.from_pretrained(run / "last")
+        if average:  # last/ publishes the average; training goes on from its own weights
+            averaged = {name: p.detach().clone() for name, p in policy.named_parameters()}
+            policy.load_state_dict(load_trained_weights(run / "last"), strict=False)
         optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr,
                                       weight_decay=cfg.weight_decay)
         saved = load_optimizer(run / "last", optimizer)
         step, best, history = saved["step"], saved["best"], saved["history"]
+        if average:
+            average = WeightAverage(policy, cfg.ema_decay, averaged, saved["ema_updates"])
         for group in optimizer.param_groups:
             group.setdefault("initial_lr", cfg.lr)
         schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, cosine, last_epoch=step - 1)
@@ -290,11 +311,19 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                disable=not progress or not is_main)
     start, first_step = time.time(), step
 
+    def averaged_weights():  # the weights a run evaluates and publishes; yields its own
+        return average.applied(policy) if average else contextlib.nullcontext({})
+
     def checkpoint_and_eval(rollouts: bool = True) -> None:
-        nonlocal best
         if not is_main:
             accelerator.wait_for_everyone()
             return
+        with averaged_weights() as trained:
+            evaluate_and_save(rollouts, trained)
+        accelerator.wait_for_everyone()
+
+    def evaluate_and_save(rollouts: bool, trained: dict[str, torch.Tensor]) -> None:
+        nonlocal best
         if rollouts:
             rates = evaluate(policy, sets, task, cfg.eval_episodes, max_steps=cfg.eval_max_steps)
             score = float(np.mean(list(rates.values())))
@@ -307,10 +336,11 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                 save_checkpoint(run / "best", policy)
         elif not history:  # nothing evaluated yet: best/ holds these weights
             save_checkpoint(run / "best", policy)
+        averaging = {"ema_updates": average.updates} if average else {}
         save_checkpoint(run / "last", policy, optimizer,
                         {"step": step, "best": best, "history": history,
-                         "processes": accelerator.num_processes})
-        accelerator.wait_for_everyone()
+                         "processes": accelerator.num_processes} | averaging,
+                        extra=trained_weights_extra(trained))
 
     # DAgger rounds are kept on disk (one file per round and process), so a resumed run
     # trains on the same relabelled frames and goes on with the next round.
@@ -326,10 +356,12 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     while step < total_steps:
         if step >= cfg.steps + dagger_done * cfg.dagger_steps and dagger_done < cfg.dagger_rounds:
             policy.eval()
-            images, state, action, student_success = dagger_round(
-                policy, data.source.get("teacher", "scripted"), data.sets, task,
-                cfg.dagger_episodes, dagger_seed(dagger_done, rank, accelerator.num_processes),
-                stacked=cfg.dagger_stacked, max_steps=cfg.dagger_max_steps)
+            with averaged_weights():
+                images, state, action, student_success = dagger_round(
+                    policy, data.source.get("teacher", "scripted"), data.sets, task,
+                    cfg.dagger_episodes,
+                    dagger_seed(dagger_done, rank, accelerator.num_processes),
+                    stacked=cfg.dagger_stacked, max_steps=cfg.dagger_max_steps)
             cache.add(images, state, action)
             round_file(dagger_done).parent.mkdir(parents=True, exist_ok=True)
             write_npz(round_file(dagger_done), {"images": images, "state": state,
@@ -351,6 +383,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
         accelerator.backward(loss)
         optimizer.step()
         schedule.step()
+        if average:
+            average.update(policy)
         step += 1
         bar.update()
         if tb and step % 50 == 0:

@@ -99,6 +99,20 @@ def load_optimizer(path: Path, optimizer) -> dict:
     return meta
 
 
+def trained_weights_extra(weights: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """A checkpoint's ``extra`` tensors keeping the trained weights of a run that publishes
+    their average (``train --ema-decay``), for :func:`load_trained_weights`."""
+    return {f"trained.{name}": value for name, value in weights.items()}
+
+
+def load_trained_weights(path: Path) -> dict[str, torch.Tensor]:
+    """The trained weights a checkpoint keeps beside the averaged ones it publishes."""
+    prefix = "trained."
+    return {name[len(prefix):]: value
+            for name, value in load_file(path / "extra.safetensors").items()
+            if name.startswith(prefix)}
+
+
 def load_run_executor(policy: str, run: Path, resume: bool) -> ExecutorPolicy:
     """The executor a fine-tuning run starts from: ``policy``, or ``run/last`` to resume;
     refuses a run that exists without ``resume``, a resume with nothing to resume, a

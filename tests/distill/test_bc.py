@@ -12,6 +12,7 @@ from de_distill.datasets.reading import open_dataset
 from de_distill.distill import ExecutorConfig, ExecutorPolicy
 from de_distill.distill.batches import frame_batch
 from de_distill.distill.bc import TrainConfig, train
+from de_distill.distill.checkpoints import load_trained_weights
 from de_distill.distill.dagger import dagger_round
 from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
@@ -64,6 +65,34 @@ def test_bc_lowers_the_loss_and_resumes(views, tmp_path, capsys):
     cfg.lr = 1e-2
     with pytest.raises(ValueError, match=r"finished with other settings: lr 0.003 \(now 0.01\)"):
         train(cfg, progress=False)
+
+
+@pytest.mark.slow
+def test_ema_decay_publishes_the_average_and_trains_and_resumes_as_without_it(views, tmp_path):
+    common = dict(dataset=str(views), batch_size=16, eval_every=0, final_eval=False, lr=3e-3)
+    plain, averaged = tmp_path / "plain", tmp_path / "ema"
+
+    def both(steps: int, resume: bool = False) -> tuple[dict, dict, dict]:
+        train(TrainConfig(out=str(plain), steps=steps, resume=resume, **common), progress=False)
+        train(TrainConfig(out=str(averaged), steps=steps, resume=resume, ema_decay=0.9,
+                          **common), progress=False)
+        return (load_policy(plain / "last").state_dict(),
+                load_trained_weights(averaged / "last"),
+                load_policy(averaged / "last").state_dict())
+
+    for steps, resume in ((20, False), (30, True)):
+        without, trained, published = both(steps, resume)
+        # The average does not touch training: the weights the run trains are the plain run's,
+        # also after a resume (which goes on from them, not from the published average).
+        assert trained and all(torch.equal(trained[k], without[k]) for k in trained)
+        assert any(not torch.equal(published[k], trained[k]) for k in trained)
+        assert _history(averaged)["ema_updates"] == steps
+        best = load_policy(averaged / "best").state_dict()
+        assert all(torch.equal(best[k], published[k]) for k in published)
+    average, untrained = _losses(load_policy(averaged / "last"), views)
+    assert average < 0.9 * untrained
+    with pytest.raises(ValueError, match=r"trained with --ema-decay 0.9, not 0.0; resume with"):
+        train(TrainConfig(out=str(averaged), steps=40, resume=True, **common), progress=False)
 
 
 @pytest.mark.slow
