@@ -209,10 +209,10 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     if (run / "last").exists() and not cfg.resume:
         raise FileExistsError(f"{run} already has a run; pass --resume or choose a new --out")
     if cfg.resume and (run / "last").exists():
-        made = json.loads((run / "train_config.json").read_text()).get("ema_decay", 0.0)
-        if made != cfg.ema_decay:
-            raise ValueError(f"--resume: {run} was trained with --ema-decay {made}, not "
-                             f"{cfg.ema_decay}; resume with --ema-decay {made}")
+        saved_decay = json.loads((run / "train_config.json").read_text()).get("ema_decay", 0.0)
+        if saved_decay != cfg.ema_decay:
+            raise ValueError(f"--resume: {run} was trained with --ema-decay {saved_decay}, not "
+                             f"{cfg.ema_decay}; resume with --ema-decay {saved_decay}")
     if cfg.dataset_weights and cfg.dagger_rounds:
         raise ValueError("--dataset-weights with --dagger-rounds: DAgger's frames would have "
                          "no share of the batches; drop one of them")
@@ -271,18 +271,17 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
 
     schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, cosine)
     step, best, history = 0, -1.0, []
-    average = WeightAverage(policy, cfg.ema_decay) if cfg.ema_decay else None
+    averaged, average_updates = None, 0  # the weight average, where a resumed run left it
     if cfg.resume and (run / "last").exists():
         policy = policy_cls.from_pretrained(run / "last")
-        if average:  # last/ publishes the average; training goes on from its own weights
+        if cfg.ema_decay:  # last/ publishes the average; training goes on from its own weights
             averaged = {name: p.detach().clone() for name, p in policy.named_parameters()}
-            policy.load_state_dict(load_trained_weights(run / "last"), strict=False)
+            load_trained_weights(run / "last", policy)
         optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr,
                                       weight_decay=cfg.weight_decay)
         saved = load_optimizer(run / "last", optimizer)
         step, best, history = saved["step"], saved["best"], saved["history"]
-        if average:
-            average = WeightAverage(policy, cfg.ema_decay, averaged, saved["ema_updates"])
+        average_updates = saved.get("ema_updates", 0)
         for group in optimizer.param_groups:
             group.setdefault("initial_lr", cfg.lr)
         schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, cosine, last_epoch=step - 1)
@@ -293,6 +292,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     # samples its own batches); the main process evaluates, checkpoints and logs.
     accelerator = Accelerator()
     model, optimizer = accelerator.prepare(policy, optimizer)
+    average = (WeightAverage(policy, cfg.ema_decay, averaged, average_updates)
+               if cfg.ema_decay else None)  # on the device prepare() moved the weights to
     rank, is_main = accelerator.process_index, accelerator.is_main_process
     if is_main:
         run.mkdir(parents=True, exist_ok=True)
@@ -311,7 +312,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                disable=not progress or not is_main)
     start, first_step = time.time(), step
 
-    def averaged_weights():  # the weights a run evaluates and publishes; yields its own
+    def averaged_weights():  # the weights a run evaluates and publishes; yields the trained
         return average.applied(policy) if average else contextlib.nullcontext({})
 
     def checkpoint_and_eval(rollouts: bool = True) -> None:

@@ -105,12 +105,17 @@ def trained_weights_extra(weights: dict[str, torch.Tensor]) -> dict[str, torch.T
     return {f"trained.{name}": value for name, value in weights.items()}
 
 
-def load_trained_weights(path: Path) -> dict[str, torch.Tensor]:
-    """The trained weights a checkpoint keeps beside the averaged ones it publishes."""
+def load_trained_weights(path: Path, policy: ExecutorPolicy) -> None:
+    """Give ``policy`` the trained weights checkpoint ``path`` keeps beside the averaged ones
+    it publishes; refused unless they are every parameter's."""
     prefix = "trained."
-    return {name[len(prefix):]: value
-            for name, value in load_file(path / "extra.safetensors").items()
-            if name.startswith(prefix)}
+    trained = {name[len(prefix):]: value
+               for name, value in load_file(path / "extra.safetensors").items()
+               if name.startswith(prefix)}
+    if trained.keys() != {name for name, p in policy.named_parameters() if p.requires_grad}:
+        raise RuntimeError(f"{path} does not keep the trained weights of this network; "
+                           "resume from a checkpoint of the same run")
+    policy.load_state_dict(trained, strict=False)  # parameters only: the buffers are last/'s
 
 
 def load_run_executor(policy: str, run: Path, resume: bool) -> ExecutorPolicy:

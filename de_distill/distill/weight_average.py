@@ -25,7 +25,8 @@ class WeightAverage:
         self.decay, self.updates = decay, updates
         params = self._trained(module)
         start = averaged if averaged is not None else params
-        self.averaged = {name: start[name].detach().clone() for name in params}
+        self.averaged = {name: start[name].detach().to(p.device, copy=True)
+                         for name, p in params.items()}
 
     @staticmethod
     def _trained(module: nn.Module) -> dict[str, torch.Tensor]:

@@ -76,21 +76,25 @@ def test_ema_decay_publishes_the_average_and_trains_and_resumes_as_without_it(vi
         train(TrainConfig(out=str(plain), steps=steps, resume=resume, **common), progress=False)
         train(TrainConfig(out=str(averaged), steps=steps, resume=resume, ema_decay=0.9,
                           **common), progress=False)
-        return (load_policy(plain / "last").state_dict(),
-                load_trained_weights(averaged / "last"),
+        trained = load_policy(averaged / "last")
+        load_trained_weights(averaged / "last", trained)
+        return (load_policy(plain / "last").state_dict(), trained.state_dict(),
                 load_policy(averaged / "last").state_dict())
 
     for steps, resume in ((20, False), (30, True)):
         without, trained, published = both(steps, resume)
         # The average does not touch training: the weights the run trains are the plain run's,
         # also after a resume (which goes on from them, not from the published average).
-        assert trained and all(torch.equal(trained[k], without[k]) for k in trained)
+        assert trained.keys() == without.keys()
+        assert all(torch.equal(trained[k], without[k]) for k in trained)
         assert any(not torch.equal(published[k], trained[k]) for k in trained)
         assert _history(averaged)["ema_updates"] == steps
         best = load_policy(averaged / "best").state_dict()
         assert all(torch.equal(best[k], published[k]) for k in published)
     average, untrained = _losses(load_policy(averaged / "last"), views)
     assert average < 0.9 * untrained
+    with pytest.raises(RuntimeError, match="does not keep the trained weights"):
+        load_trained_weights(averaged / "last", ExecutorPolicy(ExecutorConfig(keypoints=4)))
     with pytest.raises(ValueError, match=r"trained with --ema-decay 0.9, not 0.0; resume with"):
         train(TrainConfig(out=str(averaged), steps=40, resume=True, **common), progress=False)
 

@@ -16,18 +16,35 @@ def _net(weight: float, bias: float) -> nn.Linear:
 def test_the_average_follows_the_weights_with_a_warm_up():
     net = _net(0.0, 10.0)
     average = WeightAverage(net, decay=0.5)
-    expected_w, expected_b = 0.0, 10.0
+    expected = 0.0
     for update, value in enumerate((4.0, 8.0, 2.0, 6.0), start=1):
         with torch.no_grad():
             net.weight.fill_(value)
         average.update(net)
         keep = min(0.5, (1 + update) / (10 + update))  # 2/11, 3/12, 4/13, 5/14
-        expected_w = keep * expected_w + (1 - keep) * value
-        expected_b = keep * expected_b + (1 - keep) * 10.0
+        expected = keep * expected + (1 - keep) * value
     assert average.updates == 4
-    assert average.averaged["weight"].item() == pytest.approx(expected_w, rel=1e-6)
-    assert average.averaged["bias"].item() == pytest.approx(10.0, rel=1e-6)
-    assert expected_w == pytest.approx(5.1009, abs=1e-4)  # the same sum worked by hand
+    assert average.averaged["weight"].item() == pytest.approx(expected, rel=1e-6)
+    assert average.averaged["bias"].item() == pytest.approx(10.0, rel=1e-6)  # never moved
+    assert expected == pytest.approx(5.1009, abs=1e-4)  # the same sum worked by hand
+
+
+def test_an_average_rebuilt_from_its_state_goes_on_as_the_unbroken_one():
+    net, values = _net(0.0, 1.0), (3.0, -1.0, 5.0, 2.0, 7.0)
+    unbroken = WeightAverage(net, decay=0.8)
+    for i, value in enumerate(values):
+        with torch.no_grad():
+            net.weight.fill_(value)
+        unbroken.update(net)
+        if i == 1:  # a resume: the average and its count as a checkpoint keeps them, or no count
+            rebuilt = WeightAverage(net, 0.8, averaged=unbroken.averaged, updates=unbroken.updates)
+            restarted = WeightAverage(net, 0.8, averaged=unbroken.averaged)
+        elif i > 1:
+            rebuilt.update(net)
+            restarted.update(net)
+    assert rebuilt.updates == unbroken.updates == 5
+    assert torch.equal(rebuilt.averaged["weight"], unbroken.averaged["weight"])
+    assert not torch.equal(restarted.averaged["weight"], unbroken.averaged["weight"])
 
 
 def test_applied_swaps_the_average_in_and_its_own_weights_back():
