@@ -91,25 +91,23 @@ def _steps(value: str) -> tuple[int, ...]:
     return steps
 
 
-def _fraction(value: str) -> float:
-    try:
-        number = float(value)
-    except ValueError:
-        number = -1.0
-    if not 0.0 <= number <= 1.0:
-        raise argparse.ArgumentTypeError(f"{value!r} is not a fraction in [0, 1]")
-    return number
+def _number_from_0_to_1(what: str, one_allowed: bool) -> Callable[[str], float]:
+    """An argparse type for a number in [0, 1], or in [0, 1) without ``one_allowed``."""
+
+    def parse(value: str) -> float:
+        try:
+            number = float(value)
+        except ValueError:
+            number = -1.0
+        if not (0.0 <= number <= 1.0 if one_allowed else 0.0 <= number < 1.0):
+            raise argparse.ArgumentTypeError(f"{value!r} is not {what}")
+        return number
+
+    return parse
 
 
-def _decay(value: str) -> float:
-    try:
-        number = float(value)
-    except ValueError:
-        number = -1.0
-    if not 0.0 <= number < 1.0:
-        raise argparse.ArgumentTypeError(f"{value!r} is not a decay in [0, 1); write e.g. "
-                                         "0.999 (0: none)")
-    return number
+_fraction = _number_from_0_to_1("a fraction in [0, 1]", one_allowed=True)
+_decay = _number_from_0_to_1("a decay in [0, 1); write e.g. 0.999 (0: none)", one_allowed=False)
 
 
 def _task(value: str) -> str:
