@@ -13,6 +13,7 @@ from safetensors.torch import load_file, save_file
 from de_distill.distill.modeling_executor import ExecutorPolicy
 from de_distill.distill.policy_teacher import load_policy
 from de_distill.distill.processor_executor import make_de_executor_pre_post_processors
+from de_distill.distill.weight_average import trained_parameters
 
 
 def save_checkpoint(path: Path, policy: ExecutorPolicy, optimizer=None,
@@ -112,7 +113,7 @@ def load_trained_weights(path: Path, policy: ExecutorPolicy) -> None:
     trained = {name[len(prefix):]: value
                for name, value in load_file(path / "extra.safetensors").items()
                if name.startswith(prefix)}
-    if trained.keys() != {name for name, p in policy.named_parameters() if p.requires_grad}:
+    if trained.keys() != trained_parameters(policy).keys():
         raise RuntimeError(f"{path} does not keep the trained weights of this network; "
                            "resume from a checkpoint of the same run")
     policy.load_state_dict(trained, strict=False)  # parameters only: the buffers are last/'s

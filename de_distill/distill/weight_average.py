@@ -12,6 +12,12 @@ import torch
 from torch import nn
 
 
+def trained_parameters(module: nn.Module) -> dict[str, torch.Tensor]:
+    """``module``'s parameters that training changes: those the average covers and a
+    checkpoint keeps beside it."""
+    return {name: p for name, p in module.named_parameters() if p.requires_grad}
+
+
 class WeightAverage:
     """The running average of ``module``'s trained parameters (buffers are left alone: they
     are not trained). Update ``n`` moves it by ``1 - d`` of the way to the weights, with
@@ -23,28 +29,24 @@ class WeightAverage:
         if not 0.0 < decay < 1.0:
             raise ValueError(f"weight-average decay {decay} is not in (0, 1)")
         self.decay, self.updates = decay, updates
-        params = self._trained(module)
+        params = trained_parameters(module)
         start = averaged if averaged is not None else params
         self.averaged = {name: start[name].detach().to(p.device, copy=True)
                          for name, p in params.items()}
-
-    @staticmethod
-    def _trained(module: nn.Module) -> dict[str, torch.Tensor]:
-        return {name: p for name, p in module.named_parameters() if p.requires_grad}
 
     def update(self, module: nn.Module) -> None:
         """Fold ``module``'s current weights into the average (after each optimiser step)."""
         self.updates += 1
         keep = min(self.decay, (1 + self.updates) / (10 + self.updates))
         with torch.no_grad():
-            for name, p in self._trained(module).items():
+            for name, p in trained_parameters(module).items():
                 self.averaged[name].lerp_(p.detach(), 1.0 - keep)
 
     @contextmanager
     def applied(self, module: nn.Module) -> Iterator[dict[str, torch.Tensor]]:
         """``module`` holding the averaged weights inside the block (to evaluate or save
         it); yields a copy of its own weights, which it holds again after the block."""
-        params = self._trained(module)
+        params = trained_parameters(module)
         own = {name: p.detach().clone() for name, p in params.items()}
         with torch.no_grad():
             for name, p in params.items():
