@@ -32,6 +32,7 @@ import torch
 from de_distill.distill import ExecutorConfig, ExecutorPolicy
 from de_distill.distill.batches import frame_batch
 from de_distill.distill.frame_cache import FlatFile, FrameCache, available_memory
+from de_distill.sim.env import STATE_NAMES
 
 DEMO_FRAMES = 28_379
 """Frames of ``make demo``'s rendered views (200 teacher episodes)."""
@@ -67,7 +68,7 @@ def _synthetic(frames: int, kind: str, directory: Path) -> tuple[FrameCache, flo
     """A cache of ``frames`` synthetic frames, written episode by episode; its build time."""
     rng = np.random.default_rng(0)
     block = rng.integers(0, 256, (EPISODE, *FRAME_SHAPE), dtype=np.uint8)
-    state = rng.standard_normal((frames, 8)).astype(np.float32)
+    state = rng.standard_normal((frames, len(STATE_NAMES))).astype(np.float32)
     action = rng.uniform(-1, 1, (frames, 5)).astype(np.float32)
     start = time.perf_counter()
     if kind == "memory":

@@ -31,7 +31,7 @@ def main() -> None:
     cfg = ExecutorConfig()
     n = 5000  # synthetic frames: the step is what is timed
     cache = FrameCache([torch.randint(0, 256, (n, 3, 3, 64, 64), dtype=torch.uint8)],
-                       torch.randn(n, 8), torch.rand(n, 5) * 2 - 1)
+                       torch.randn(n, cfg.state_dim), torch.rand(n, 5) * 2 - 1)
     policy = ExecutorPolicy(cfg).train()
     optimizer = torch.optim.AdamW(policy.parameters(), 1e-3)
     gen = torch.Generator().manual_seed(0)

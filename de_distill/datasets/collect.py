@@ -28,7 +28,7 @@ from de_distill.locking import writes_output
 from de_distill.parallel import make_pool
 from de_distill.resume import report_complete
 from de_distill.sim.arena import CAMERA_NAMES
-from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.env import STATE_NAMES, RGBStackingEnv
 from de_distill.sim.objects import check_object_set
 from de_distill.sim.seeds import COLLECT_SEED
 from de_distill.sim.starts import EpisodeStart, load_starts
@@ -243,13 +243,20 @@ def _check_resume(cfg: CollectConfig, staging: Staging) -> None:
     mine = {k: v for k, v in asdict(cfg).items()
             if k not in ("workers", "ray", "episodes", "extra", "resume", "max_attempts")}
     mine["sets"], mine["stacked"] = list(mine["sets"]), list(mine["stacked"])
+    mine["state"] = list(STATE_NAMES)
     if saved.exists():
         theirs = json.loads(saved.read_text())
         diff = sorted(k for k in mine if k in theirs and theirs[k] != mine[k])  # a missing
         # setting came after the run was staged: it counts as the default
-        if diff:
+        if diff and diff != ["state"]:
             raise ValueError(f"--resume with different settings than the staged run: "
-                             f"{', '.join(diff)}; use the same flags or a new --out")
+                             f"{', '.join(d for d in diff if d != 'state')}; use the same "
+                             "flags or a new --out")
+        staged = theirs.get("state", STATE_NAMES[:8])  # none: staged before the wrist load
+        if list(staged) != mine["state"]:
+            raise ValueError(f"--resume: {staging.root} was staged with a {len(staged)}-"
+                             f"component state, this version records {len(STATE_NAMES)}; "
+                             "collect into a new --out")
     else:
         saved.write_text(json.dumps(mine))
 

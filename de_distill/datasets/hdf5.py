@@ -24,6 +24,7 @@ from de_distill.datasets.features import (
 from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.datasets.recording import DatasetWriter, is_dataset, read_metadata
 from de_distill.locking import writes_output
+from de_distill.sim.env import STATE_NAMES
 
 
 @writes_output("export", lambda root, path, *_, **__: path)
@@ -97,7 +98,9 @@ def import_hdf5(path: Path, out: Path, *, use_videos: bool = False,
         if "proprio" not in first["obs"]:
             features.pop(STATE)
         else:
-            features[STATE]["shape"] = (first["obs"]["proprio"].shape[1],)
+            width = first["obs"]["proprio"].shape[1]  # 8: exported before the wrist load
+            features[STATE] |= {"shape": (width,), "names": list(STATE_NAMES[:width])
+                                if width <= len(STATE_NAMES) else None}
         writer = DatasetWriter(out, f"local/{out.name}", int(env_args.get("fps", 20)), features,
                                use_videos=use_videos)
         for name in tqdm(demos, desc="import hdf5", disable=not progress):

@@ -93,7 +93,8 @@ class ActorCritic(nn.Module):
 
     def value(self, privileged: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
         """State value (B,) from the privileged state and proprio."""
-        return self.critic(torch.cat([privileged, state.float()], dim=1)).squeeze(1)
+        state = self.policy.read_state(state).float()
+        return self.critic(torch.cat([privileged, state], dim=1)).squeeze(1)
 
     def trainable(self) -> list[nn.Parameter]:
         return [p for p in self.parameters() if p.requires_grad]

@@ -177,6 +177,10 @@ def _initial_policy(path: Path, expected: ExecutorConfig, size: dict) -> Executo
     if sees(got) != sees(expected):
         raise ValueError(f"--init-from {path} is a {sees(got)}, but the dataset needs a "
                          f"{sees(expected)}; pick a checkpoint trained on such data")
+    if got.state_dim > expected.state_dim:
+        raise ValueError(f"--init-from {path} reads a {got.state_dim}-component state, the "
+                         f"dataset holds {expected.state_dim} (recorded before the wrist load); "
+                         "collect the dataset again, or start without --init-from")
     for name, wanted in size.items():
         if getattr(got, name) != wanted:
             flag = "--" + name.replace("_", "-")
@@ -243,7 +247,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
                               ("keypoints", cfg.keypoints),
                               ("state_delta", cfg.state_delta)) if v is not None}
     policy_cfg = config_cls(cameras=cameras, image_size=data.image_size, optimizer_lr=cfg.lr,
-                            train_shift=cfg.shift, train_loss=cfg.loss, **size, **settings)
+                            train_shift=cfg.shift, train_loss=cfg.loss,
+                            state_dim=data.state_dim, **size, **settings)
     torch.manual_seed(cfg.seed)
     if cfg.init_from:
         policy = _initial_policy(PRETRAINED_DIR if cfg.init_from == "pretrained"

@@ -24,7 +24,9 @@ class ExecutorConfig(PreTrainedConfig):
     image_size: int = 64
     """Side of the square input images."""
     state_dim: int = len(STATE_NAMES)
-    """Size of ``observation.state``."""
+    """Components of ``observation.state`` the network reads, the leading ones: training sets
+    it from the dataset (8 for one recorded before the wrist load, whose checkpoints read the
+    first eight of today's state)."""
     channels: tuple[int, ...] = (8, 16, 32)
     """Widths of the three ResNet blocks (per camera)."""
     embedding_dim: int = 8

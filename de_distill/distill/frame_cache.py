@@ -174,7 +174,9 @@ class FrameCache:
         return "memory" if self.directory is None else "disk"
 
     def add(self, images: np.ndarray, state: np.ndarray, action: np.ndarray) -> None:
-        """Append frames (DAgger, self-imitation): images uint8 (n, cams, H, W, 3)."""
+        """Append frames (DAgger, self-imitation): images uint8 (n, cams, H, W, 3); a state
+        wider than the cache's (today's, to a dataset recorded before the wrist load) keeps
+        its leading components."""
         views = np.ascontiguousarray(images.transpose(0, 1, 4, 2, 3))
         if self.directory is None:
             segment: torch.Tensor | FlatFile = torch.from_numpy(views)
@@ -184,7 +186,8 @@ class FrameCache:
             segment.write(0, views)
         self.segments.append(segment)
         self.offsets.append(self.offsets[-1] + len(views))
-        self.state = torch.cat([self.state, torch.from_numpy(state).float()])
+        state = torch.from_numpy(state[:, :self.state.shape[1]]).float()
+        self.state = torch.cat([self.state, state])
         self.action = torch.cat([self.action, torch.from_numpy(action).float()])
 
     def __len__(self) -> int:

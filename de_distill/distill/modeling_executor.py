@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import torch
 import torch.nn.functional as F
+from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.policies.pretrained import PreTrainedPolicy
 
 from de_distill.distill.augmentation import random_shift
@@ -60,6 +61,9 @@ class ExecutorPolicy(PreTrainedPolicy):
             from de_distill.distill.views_settings import adopt_views
 
             adopt_views(config, dataset_meta.root)
+            config.state_dim = int(dataset_meta.features["observation.state"]["shape"][0])
+            config.input_features["observation.state"] = PolicyFeature(FeatureType.STATE,
+                                                                       (config.state_dim,))
         super().__init__(config)
         state_inputs = config.state_dim * (2 if config.state_delta else 1)
         self.net = StudentNet(len(config.cameras), config.image_size, state_inputs,
@@ -89,10 +93,19 @@ class ExecutorPolicy(PreTrainedPolicy):
         """How far the state moves over ``state_delta`` steps in the training data."""
         self.state_delta_std.copy_(_spread(std))
 
+    def read_state(self, state: torch.Tensor) -> torch.Tensor:
+        """The leading ``state_dim`` components of ``state`` (..., S): a policy trained on
+        fewer components than today's environment gives (before the wrist load) reads those."""
+        if state.shape[-1] < self.config.state_dim:
+            raise ValueError(f"the {self.name} policy reads a {self.config.state_dim}-component "
+                             f"observation.state, got {state.shape[-1]}: give it the state it "
+                             "was trained on (de-distill records it in every dataset)")
+        return state[..., :self.config.state_dim]
+
     def normalise_state(self, state: torch.Tensor) -> torch.Tensor:
         """Proprioception as the network sees it: standardised with the dataset's statistics
         (every caller - BC, PPO's actor, self-imitation's exploration - goes through here)."""
-        return (state.float() - self.state_mean) / self.state_std
+        return (self.read_state(state).float() - self.state_mean) / self.state_std
 
     def _inputs(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
         keys = [f"observation.images.{c}" for c in self.config.cameras]
@@ -107,7 +120,7 @@ class ExecutorPolicy(PreTrainedPolicy):
                              f"{images.shape[-1]}x{images.shape[-2]}: give {size}x{size} "
                              f"frames (e.g. --env.image_size={size})")
         # uint8 images become float in the network, after rearranging
-        state = batch["observation.state"]
+        state = self.read_state(batch["observation.state"])
         if not self.config.state_delta:
             return images, self.normalise_state(state)
         if state.dim() == 2:

@@ -41,6 +41,8 @@ class TrainingData:
     """Object sets the datasets cover, first seen first."""
     stats: dict
     """Normalisation statistics of the state over every dataset."""
+    state_dim: int
+    """Components of the datasets' ``observation.state``."""
 
 
 def _views(dataset) -> tuple:
@@ -67,6 +69,12 @@ def open_training_data(roots: list[str | Path], arch: str) -> TrainingData:
                 raise ValueError(f"cannot train on {roots[0]} and {root} together: their "
                                  f"{key}s differ ({settings[0][key]!r}, {got[key]!r}); render "
                                  "them alike first")
+        widths = [dict(v[1]).get(STATE, (0,))[0] for v in (views[0], view)]
+        if widths[0] != widths[1]:
+            raise ValueError(f"cannot train on {roots[0]} and {root} together: their "
+                             f"observation.state has {widths[0]} and {widths[1]} components "
+                             f"(a dataset recorded before the wrist load has 8); collect the "
+                             "older one again, or train on each alone")
         if view != views[0]:
             raise ValueError(f"cannot train on {roots[0]} and {root} together: their cameras, "
                              f"state or action differ ({views[0]} and {view})")
@@ -76,7 +84,8 @@ def open_training_data(roots: list[str | Path], arch: str) -> TrainingData:
     stats = stats[0] if len(stats) == 1 else aggregate_stats(stats)
     cameras = views[0][0]
     size = int(datasets[0].meta.features[camera_key(cameras[0])]["shape"][0])
-    return TrainingData(datasets, cameras, size, settings[0], sources[0], sets, stats)
+    state_dim = int(datasets[0].meta.features[STATE]["shape"][0])
+    return TrainingData(datasets, cameras, size, settings[0], sources[0], sets, stats, state_dim)
 
 
 def start_frame_weights(episode_lengths: list[int], frames: int, weight: float) -> torch.Tensor:

@@ -5,10 +5,10 @@
 distribution imports it, and LeRobot's scripts import that by its name);
 :class:`LeRobotStackingEnv` is the gymnasium environment LeRobot steps, in its conventions:
 ``pixels/<camera>`` uint8 HWC images (RGB, or the dispatcher's views of the task with
-``representation``), ``agent_pos`` the 8-D proprioceptive state, ``info["is_success"]`` the
-benchmark's success criterion as a Python bool, and the task text as ``task`` and
-``task_description``. An episode seeded ``s`` starts where ``de-distill eval --seed s``'s
-does, so the two evaluations can be compared on the same seeds.
+``representation``), ``agent_pos`` the proprioceptive state (``STATE_NAMES``),
+``info["is_success"]`` the benchmark's success criterion as a Python bool, and the task text
+as ``task`` and ``task_description``. An episode seeded ``s`` starts where ``de-distill eval
+--seed s``'s does, so the two evaluations can be compared on the same seeds.
 """
 
 from dataclasses import dataclass, field

@@ -65,8 +65,11 @@ YAW_LEASH = 0.25
 """Max difference of commanded and actual wrist yaw (rad)."""
 STATE_NAMES: tuple[str, ...] = (
     "tcp_x", "tcp_y", "tcp_z", "yaw_cos", "yaw_sin", "opening", "opening_velocity", "grasp",
+    "load_x", "load_y", "load_z",
 )
-"""Components of the proprioceptive ``state`` observation."""
+"""Components of the proprioceptive ``state`` observation; ``load_*`` is the contact force
+on the hand (:meth:`Scene.hand_load`). Datasets and checkpoints made before the load existed
+hold the first eight; a policy reads the leading components it was trained on."""
 
 
 @dataclass
@@ -304,6 +307,7 @@ class RGBStackingEnv(gym.Env):
         return np.array([
             *scene.tcp_pos(), np.cos(yaw), np.sin(yaw), scene.opening() / MAX_OPENING,
             scene.opening_velocity(), float(scene.grasped_object() is not None),
+            *scene.hand_load(),
         ], dtype=np.float32)
 
     def _observation(self) -> dict[str, np.ndarray]:

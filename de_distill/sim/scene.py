@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import mujoco
 import numpy as np
 from dm_control import mjcf
@@ -143,14 +145,32 @@ class Scene:
         return float(np.linalg.norm(self.data.qvel[dof: dof + 6]))
 
     # --- contacts ----------------------------------------------------------------------
-    def touching(self, geom: int, others: frozenset[int] | set[int]) -> bool:
-        """Whether ``geom`` is in contact with any geom of ``others``."""
+    def _contacts(self, geoms: frozenset[int] | set[int],
+                  others: frozenset[int] | set[int] | None = None) -> Iterator[tuple[int, bool]]:
+        """The active contacts between a geom of ``geoms`` and one of ``others`` (None: any
+        geom not in ``geoms``): each contact's index and whether its second geom is the one
+        of ``geoms``."""
         contact = self.data.contact
         for i in range(self.data.ncon):
             a, b = contact.geom1[i], contact.geom2[i]
-            if (a == geom and b in others) or (b == geom and a in others):
-                return True
-        return False
+            if a in geoms and b not in geoms and (others is None or b in others):
+                yield i, False
+            elif b in geoms and a not in geoms and (others is None or a in others):
+                yield i, True
+
+    def touching(self, geom: int, others: frozenset[int] | set[int]) -> bool:
+        """Whether ``geom`` is in contact with any geom of ``others``."""
+        return next(self._contacts({geom}, others), None) is not None
+
+    def hand_load(self) -> np.ndarray:
+        """The net contact force on the hand from everything else, world frame (N): what a
+        wrist force-torque sensor reads - a held prop's weight, a push against a tower."""
+        total, wrench = np.zeros(3), np.zeros(6)
+        for i, hand_second in self._contacts(self.robot_geoms):
+            mujoco.mj_contactForce(self.model, self.data, i, wrench)  # on geom2, contact frame
+            on_second = self.data.contact.frame[i].reshape(3, 3).T @ wrench[:3]
+            total += on_second if hand_second else -on_second
+        return total
 
     def grasped_object(self) -> str | None:
         """The prop both finger pads touch, if any."""

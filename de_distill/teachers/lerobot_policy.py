@@ -79,6 +79,8 @@ class LeRobotPolicyTeacher(Teacher):
                     f"policy input {name!r} has no observation (have {sorted(observation)}); "
                     f"map it: lerobot:PATH#{name}=OBSERVATION_KEY")
             value = torch.as_tensor(np.asarray(observation[key]))
+            if key == "state":  # trained before the wrist load: the leading components
+                value = value[:self.config.input_features[name].shape[0]]
             if name.startswith(IMAGE_PREFIX):  # HWC uint8 -> CHW float in [0, 1]
                 value = value.permute(2, 0, 1).float() / 255.0
             batch[name] = value.float().unsqueeze(0).to(self.device)

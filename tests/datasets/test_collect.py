@@ -146,6 +146,14 @@ def test_resume_with_other_settings_is_refused(tmp_path, capsys):
     assert main(["collect", "--episodes", "2", "--out", str(out), "--resume"]) == 2
     # only the set differs: a setting the staged run lacks came after it, its default
     assert "different settings than the staged run: sets;" in capsys.readouterr().err
+    # but a run staged before the wrist load joined the state holds 8-component states
+    (staging / "config.json").write_text(json.dumps({"teacher": "scripted"}))
+    assert main(["collect", "--episodes", "2", "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "staged with a 8-component state" in err[0], err
+    (staging / "config.json").write_text(json.dumps({"teacher": "x", "state": ["tcp_x"]}))
+    assert main(["collect", "--episodes", "2", "--out", str(out), "--resume"]) == 2
+    assert "different settings than the staged run: teacher;" in capsys.readouterr().err
 
 
 def test_successful_only_gives_up_clearly(tmp_path, capsys):

@@ -17,6 +17,7 @@ from de_distill.distill.dagger import dagger_round
 from de_distill.distill.frame_cache import FrameCache
 from de_distill.distill.policy_teacher import PRETRAINED_DIR, load_policy
 from de_distill.sim import StackTask
+from de_distill.sim.env import STATE_NAMES
 from de_distill.sim.task import is_stacked
 from de_distill.teachers import Teacher
 
@@ -408,7 +409,7 @@ def test_state_delta_trains_on_the_states_change_and_refuses_what_it_cannot(view
     assert main(["train", *flags, "--out", str(run), "--state-delta", "2"]) == 0
     policy = load_policy(run / "last")
     assert policy.config.state_delta == 2
-    assert policy.net.mlp[0].in_features == 8 * len(policy.config.cameras) + 2 * 8
+    assert policy.net.mlp[0].in_features == 8 * len(policy.config.cameras) + 2 * len(STATE_NAMES)
     assert json.loads((run / "train_config.json").read_text())["state_delta"] == 2
     dataset = open_dataset(views)
     state = torch.as_tensor(np.stack(dataset.hf_dataset["observation.state"])).float()

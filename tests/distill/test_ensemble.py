@@ -6,13 +6,14 @@ from de_distill.distill import ExecutorConfig, ExecutorPolicy, MonolithicConfig,
 from de_distill.distill.ensemble import ExecutorEnsemble
 from de_distill.distill.policy_teacher import StudentTeacher
 from de_distill.sim import RGBStackingEnv, StackTask
+from de_distill.sim.env import STATE_NAMES
 from de_distill.teachers import make_teacher
 
 
 def _batch(b=1):
     cams = ExecutorConfig().cameras
     batch = {f"observation.images.{c}": torch.rand(b, 3, 64, 64) for c in cams}
-    return batch | {"observation.state": torch.randn(b, 8)}
+    return batch | {"observation.state": torch.randn(b, len(STATE_NAMES))}
 
 
 def _executor(seed: int, grip_logit: float | None = None, **config) -> ExecutorPolicy:

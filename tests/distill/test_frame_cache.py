@@ -11,6 +11,7 @@ from de_distill.datasets.reading import open_dataset, read_episode
 from de_distill.distill.bc import TrainConfig, train
 from de_distill.distill.frame_cache import FrameCache, available_memory, choose_cache
 from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.sim.env import STATE_NAMES
 
 
 def _everything(cache: FrameCache) -> torch.Tensor:
@@ -46,7 +47,7 @@ def test_added_frames_are_sampled_across_segments(views, tmp_path):
     extra = [rng.integers(0, 256, (k, 3, 64, 64, 3), dtype=np.uint8) for k in (5, 7)]
     for cache in caches:
         for images in extra:
-            cache.add(images, np.ones((len(images), 8), np.float32),
+            cache.add(images, np.ones((len(images), len(STATE_NAMES)), np.float32),
                       np.zeros((len(images), 5), np.float32))
     assert [len(c) for c in caches] == [n + 12] * 2
     idx = torch.tensor([n + 6, 0, n + 11, n + 4, n, 3, n + 5])
@@ -56,7 +57,7 @@ def test_added_frames_are_sampled_across_segments(views, tmp_path):
         assert np.array_equal(got[2], extra[1][6].transpose(0, 3, 1, 2))
         assert np.array_equal(got[3], extra[0][4].transpose(0, 3, 1, 2))
         assert np.array_equal(got[4], extra[0][0].transpose(0, 3, 1, 2))
-        assert cache.state[n + 1].tolist() == [1.0] * 8
+        assert cache.state[n + 1].tolist() == [1.0] * len(STATE_NAMES)
     assert torch.equal(caches[0].images(idx), caches[1].images(idx))
 
 

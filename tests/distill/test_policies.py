@@ -7,14 +7,18 @@ from de_distill.distill.modeling_executor import two_hot
 from de_distill.distill.policy_teacher import StudentTeacher, load_policy
 from de_distill.distill.trunk import yaw_bin_centres
 from de_distill.sim import RGBStackingEnv, StackTask
+from de_distill.sim.env import STATE_NAMES
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import run_episode
+
+STATE_DIM = ExecutorConfig().state_dim
 
 
 def _batch(b=4, size=64):
     cams = ExecutorConfig().cameras
     batch = {f"observation.images.{c}": torch.rand(b, 3, size, size) for c in cams}
-    return batch | {"observation.state": torch.randn(b, 8), "action": torch.rand(b, 5) * 2 - 1}
+    return batch | {"observation.state": torch.randn(b, STATE_DIM),
+                    "action": torch.rand(b, 5) * 2 - 1}
 
 
 @pytest.mark.parametrize("policy_cls,config_cls", [(ExecutorPolicy, ExecutorConfig),
@@ -32,14 +36,14 @@ def test_forward_shapes_and_action_range(policy_cls, config_cls):
 
 def test_save_and_from_pretrained_round_trip(tmp_path):
     policy = ExecutorPolicy(ExecutorConfig(trained_task="stack red on blue"), dataset_stats={
-        "observation.state": {"mean": np.arange(8.0), "std": np.full(8, 2.0)}})
+        "observation.state": {"mean": np.arange(float(STATE_DIM)), "std": np.full(STATE_DIM, 2.0)}})
     policy.save_pretrained(tmp_path / "ckpt")
     assert {p.name for p in (tmp_path / "ckpt").iterdir()} == {"config.json", "model.safetensors"}
     again = load_policy(tmp_path / "ckpt")
     assert isinstance(again, ExecutorPolicy) and again.config.representation == "mask+edge"
     batch = _batch()
     torch.testing.assert_close(policy.select_action(batch), again.select_action(batch))
-    torch.testing.assert_close(again.state_mean, torch.arange(8.0))
+    torch.testing.assert_close(again.state_mean, torch.arange(float(STATE_DIM)))
     mono = MonolithicPolicy(MonolithicConfig())
     mono.save_pretrained(tmp_path / "mono")
     assert isinstance(load_policy(tmp_path / "mono"), MonolithicPolicy)
@@ -54,7 +58,7 @@ def test_grip_sampling_draws_from_the_logit_and_replays_after_reset(tmp_path):
         policy.net.mlp[-1].bias[4] = 0.0  # grip logit ~ 0: an even draw
         policy.net.mlp[-1].weight[4] = 0.0
     batch = {f"observation.images.{c}": torch.zeros(1, 3, 64, 64) for c in policy.config.cameras}
-    batch["observation.state"] = torch.zeros(1, 8)
+    batch["observation.state"] = torch.zeros(1, STATE_DIM)
     policy.reset()
     grips = [float(policy.select_action(batch)[0, 4]) for _ in range(40)]
     assert 10 < grips.count(1.0) < 30 and set(grips) == {1.0, -1.0}
@@ -93,6 +97,8 @@ def test_the_shipped_pretrained_teacher_loads_and_acts():
     teacher = make_teacher("pretrained")
     assert teacher.name == "de_monolithic" and teacher.trained_task == StackTask("red", "blue")
     assert not teacher.uses_dispatcher
+    # trained before the wrist load joined the state: it reads the first eight components
+    assert teacher.policy.config.state_dim == 8 < len(STATE_NAMES)
     env = RGBStackingEnv(object_set="set1")
     teacher.bind(env)
     obs, _ = env.reset(seed=0)
@@ -131,6 +137,23 @@ def test_the_edge_method_travels_from_the_dataset_to_the_acting_policy(source, t
             edges = silhouette_filter(front[cam]) > 0
             agree = ((view[..., 2] > 0) & edges).sum() / max(((view[..., 2] > 0) | edges).sum(), 1)
             assert agree == 1.0 if backend == "sim" else agree > 0.7, (backend, cam, agree)
+
+
+def test_a_policy_of_fewer_state_components_reads_the_leading_ones():
+    torch.manual_seed(0)
+    policy = ExecutorPolicy(ExecutorConfig(state_dim=8, grip_sampling=False)).eval()
+    policy.set_state_stats(torch.randn(8), torch.rand(8) + 0.5)
+    batch = _batch(2)
+    state = torch.randn(2, len(STATE_NAMES))
+    act = lambda s: policy.select_action(batch | {"observation.state": s})  # noqa: E731
+    torch.testing.assert_close(act(state), act(state[:, :8]))
+    moved = state.clone()
+    moved[:, 8:] += 5.0  # what it never saw does not move it
+    torch.testing.assert_close(act(moved), act(state))
+    moved[:, 2] += 1.0  # what it saw does
+    assert not torch.allclose(act(moved), act(state))
+    with pytest.raises(ValueError, match="reads a 8-component observation.state, got 7"):
+        act(state[:, :7])
 
 
 def test_missing_features_and_wrong_image_sizes_are_one_line_errors():
@@ -339,10 +362,10 @@ def test_a_state_delta_policy_acts_on_the_states_it_remembers_as_it_was_trained(
     torch.manual_seed(0)
     k = 2
     policy = ExecutorPolicy(ExecutorConfig(state_delta=k, grip_sampling=False)).eval()
-    assert policy.net.mlp[0].in_features == 8 * len(policy.config.cameras) + 2 * 8
-    policy.set_state_delta_std(torch.full((8,), 0.5))
+    assert policy.net.mlp[0].in_features == 8 * len(policy.config.cameras) + 2 * STATE_DIM
+    policy.set_state_delta_std(torch.full((STATE_DIM,), 0.5))
     batch = _batch(2)
-    states = torch.randn(6, 2, 8)
+    states = torch.randn(6, 2, STATE_DIM)
 
     def net_input(earlier, now):
         return policy._inputs(batch | {"observation.state": torch.stack([earlier, now], 1)})[1]
@@ -352,7 +375,7 @@ def test_a_state_delta_policy_acts_on_the_states_it_remembers_as_it_was_trained(
             acting = policy._inputs(batch | {"observation.state": states[t]})[1]
             torch.testing.assert_close(acting, net_input(states[max(t - k, 0)], states[t]))
         policy.reset()
-    delta = net_input(states[0], states[3])[:, 8:]
+    delta = net_input(states[0], states[3])[:, STATE_DIM:]
     torch.testing.assert_close(delta, (states[3] - states[0]) / 0.5)
     # the same current state, different earlier ones: different actions
     images = policy._inputs(batch | {"observation.state": states[0]})[0]
@@ -362,7 +385,7 @@ def test_a_state_delta_policy_acts_on_the_states_it_remembers_as_it_was_trained(
     policy.save_pretrained(tmp_path / "delta")
     loaded = load_policy(tmp_path / "delta")
     assert loaded.config.state_delta == k
-    torch.testing.assert_close(loaded.state_delta_std, torch.full((8,), 0.5))
+    torch.testing.assert_close(loaded.state_delta_std, torch.full((STATE_DIM,), 0.5))
     assert "state_delta_std" not in ExecutorPolicy(ExecutorConfig()).state_dict()
     policy.train()
     with pytest.raises(ValueError, match=r"trains on each frame's state and the one that many"):

@@ -17,7 +17,7 @@ from de_distill.distill.ppo import (
     finetune,
 )
 from de_distill.distill.rl_env import PRIVILEGED_NAMES, RandomTask, make_finetune_env
-from de_distill.sim.env import RGBStackingEnv
+from de_distill.sim.env import STATE_NAMES, RGBStackingEnv
 from de_distill.sim.objects import COLOURS
 
 
@@ -63,7 +63,7 @@ def test_actor_log_prob_and_bc_penalty():
     torch.manual_seed(1)
     ac = ActorCritic(ExecutorPolicy(ExecutorConfig()), len(PRIVILEGED_NAMES), init_std=0.5)
     feat = ac.features(torch.randint(0, 255, (6, 3, 64, 64, 3), dtype=torch.uint8),
-                       torch.randn(6, 8))
+                       torch.randn(6, len(STATE_NAMES)))
     action, logp = ac.sample(feat)
     mean, logit = ac.head(feat)
     by_hand = (-((action[:, :4] - mean) ** 2) / (2 * 0.25) - math.log(0.5)
@@ -107,7 +107,7 @@ def test_finetune_runs_checkpoints_resumes_and_regulariser_holds_bc(bc_policy, t
                 rollout_steps=32, epochs=2, minibatches=2, max_steps=40, eval_every=64,
                 eval_episodes=1, critic_warmup=0, init_std=0.5)
     torch.manual_seed(0)
-    feat = torch.randn(16, 3 * 8 + 8)
+    feat = torch.randn(16, 3 * 8 + len(STATE_NAMES))
     bc_out = _outputs(bc_policy, feat)
     # RL term off: the regulariser keeps the actor exactly at BC (the critic still learns)
     held = finetune(FinetuneConfig(out=str(tmp_path / "held"), steps=64, pg_coef=0.0,

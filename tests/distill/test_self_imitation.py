@@ -12,6 +12,7 @@ from de_distill.datasets.render import RenderConfig, render_dataset
 from de_distill.distill import ExecutorConfig, ExecutorPolicy
 from de_distill.distill.policy_teacher import load_policy
 from de_distill.distill.self_imitation import SelfImitationConfig, self_imitate
+from de_distill.sim.env import STATE_NAMES
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +73,7 @@ def test_the_kept_successes_are_imitated(anchor, tmp_path):
     run = tmp_path / "run"
     rng = np.random.default_rng(0)
     images = rng.integers(0, 255, (256, 3, 64, 64, 3), dtype=np.uint8)
-    state = rng.normal(size=(256, 8)).astype(np.float32)
+    state = rng.normal(size=(256, len(STATE_NAMES))).astype(np.float32)
     target = np.array([0.8, -0.8, 0.5, 0.0, 1.0], np.float32)
     (run / "rounds").mkdir(parents=True)
     np.savez(run / "rounds" / "round_0.npz", images=images, state=state,
@@ -97,7 +98,7 @@ def test_inverse_success_weighting_favours_the_cell_that_fails(anchor, tmp_path)
     their average, inverse-success the command of the cell that succeeded 1 time in 10."""
     rng = np.random.default_rng(0)
     images = np.tile(rng.integers(0, 255, (128, 3, 64, 64, 3), dtype=np.uint8), (2, 1, 1, 1, 1))
-    state = np.tile(rng.normal(size=(128, 8)).astype(np.float32), (2, 1))
+    state = np.tile(rng.normal(size=(128, len(STATE_NAMES))).astype(np.float32), (2, 1))
     action = np.zeros((256, 5), np.float32)
     action[:128, 0], action[128:, 0], action[:, 4] = 0.8, -0.8, 1.0
     first = {}
@@ -168,7 +169,7 @@ def test_failure_sampling_rolls_out_where_the_policy_failed(anchor, tmp_path):
     run = tmp_path / "run"
     (run / "rounds").mkdir(parents=True)
     np.savez(run / "rounds" / "round_0.npz", images=np.zeros((0, 3, 64, 64, 3), np.uint8),
-             state=np.zeros((0, 8), np.float32), action=np.zeros((0, 5), np.float32),
+             state=np.zeros((0, len(STATE_NAMES)), np.float32), action=np.zeros((0, 5), np.float32),
              cell=np.array([], dtype=str),
              episode_cell=np.array(["cubes/green-on-red"] * 30 + ["cubes/blue-on-green"] * 30),
              episode_success=np.array([True] * 30 + [False] * 30), env_steps=0)

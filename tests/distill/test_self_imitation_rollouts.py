@@ -18,7 +18,7 @@ def test_exploration_noise_and_grip_draws():
     torch.manual_seed(0)
     policy = ExecutorPolicy(ExecutorConfig())
     views = torch.randint(0, 255, (512, 3, 64, 64, 3), dtype=torch.uint8)
-    state = torch.randn(512, 8)
+    state = torch.randn(512, policy.config.state_dim)
     mean, logit = policy.net(views.permute(0, 1, 4, 2, 3),
                              (state - policy.state_mean) / policy.state_std)
     greedy = explore(policy, views, state, 0.0, torch.Generator().manual_seed(1))

@@ -1,6 +1,7 @@
 import json
 import shutil
 
+import h5py
 import numpy as np
 import pytest
 import torch
@@ -10,12 +11,14 @@ from de_distill.datasets.features import METADATA_FILE, STATE
 from de_distill.datasets.reading import open_dataset
 from de_distill.distill.bc import TrainConfig, train
 from de_distill.distill.frame_cache import FrameCache
-from de_distill.distill.policy_teacher import load_policy
+from de_distill.distill.policy_teacher import StudentTeacher, load_policy
 from de_distill.distill.training_data import (
     BatchSampler,
     open_training_data,
     start_frame_weights,
 )
+from de_distill.sim import RGBStackingEnv, StackTask
+from de_distill.sim.env import STATE_NAMES
 
 
 @pytest.fixture(scope="module")
@@ -154,3 +157,65 @@ def test_start_weight_reaches_the_batches(halves, tmp_path):
     assert saved["start_weight"] == 8.0 and saved["start_frames"] == 3
     plain, weighted = (load_policy(runs[w] / "last").state_dict() for w in (1.0, 8.0))
     assert any(not torch.equal(plain[k], weighted[k]) for k in plain)
+
+
+@pytest.fixture(scope="module")
+def before_load(views, tmp_path_factory):
+    """``views`` as a dataset exported before the wrist load joined the state: through HDF5
+    with the proprio cut to its first eight components, imported back."""
+    root = tmp_path_factory.mktemp("before_load")
+    h5 = root / "views.hdf5"
+    assert main(["export", str(views), "--format", "hdf5", "--out", str(h5)]) == 0
+    with h5py.File(h5, "r+") as f:
+        for demo in f["data"].values():
+            proprio = demo["obs/proprio"][:, :8]
+            del demo["obs/proprio"]
+            demo["obs"].create_dataset("proprio", data=proprio)
+    assert main(["import", str(h5), "--out", str(root / "old")]) == 0
+    return root / "old"
+
+
+def test_a_dataset_from_before_the_wrist_load_trains_a_student_of_its_eight(
+        views, before_load, tmp_path, capsys):
+    """It trains an executor of 8 state components that acts on today's 11; a checkpoint of
+    8 fine-tunes on 11-component data, not the other way round; the two do not mix."""
+    old = open_dataset(before_load).meta.features[STATE]
+    assert tuple(old["shape"]) == (8,) and old["names"] == list(STATE_NAMES[:8])
+    common = dict(steps=3, batch_size=8, eval_every=0, final_eval=False)
+    eight = train(TrainConfig(dataset=str(before_load), out=str(tmp_path / "eight"), **common),
+                  progress=False)
+    policy = load_policy(eight / "last")
+    assert policy.config.state_dim == 8 and policy.state_mean.shape == (8,)
+    env = RGBStackingEnv(object_set="cubes")
+    student = StudentTeacher(policy, "sim")
+    student.bind(env)
+    obs, _ = env.reset(seed=0)
+    student.reset(StackTask("red", "blue"))
+    assert obs["state"].shape == (len(STATE_NAMES),) and student.act(obs).shape == (5,)
+    env.close()
+    train(TrainConfig(dataset=str(views), out=str(tmp_path / "on"), init_from=str(eight / "last"),
+                      **common), progress=False)
+    assert load_policy(tmp_path / "on" / "last").config.state_dim == 8
+    eleven = train(TrainConfig(dataset=str(views), out=str(tmp_path / "eleven"), **common),
+                   progress=False)
+    for args, message in (
+            (["--dataset", str(before_load), "--init-from", str(eleven / "last")],
+             "reads a 11-component state, the dataset holds 8"),
+            (["--dataset", str(views), str(before_load)],
+             "observation.state has 11 and 8 components")):
+        out = tmp_path / "refused"
+        assert main(["train", *args, "--out", str(out), "--steps", "1"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], err
+        assert not out.exists()
+
+
+def test_frames_added_to_a_cache_keep_its_state_components(before_load):
+    """DAgger's rounds on a dataset from before the wrist load: today's states are cut."""
+    cache = FrameCache.build(open_dataset(before_load), ("front_left", "front_right",
+                                                        "back_left"))
+    n = len(cache)
+    state = np.arange(2 * len(STATE_NAMES), dtype=np.float32).reshape(2, -1)
+    cache.add(np.zeros((2, 3, 64, 64, 3), np.uint8), state, np.zeros((2, 5), np.float32))
+    assert cache.state.shape == (n + 2, 8)
+    torch.testing.assert_close(cache.state[n:], torch.from_numpy(state[:, :8]))

@@ -10,6 +10,7 @@ import pytest
 from de_distill.dispatcher import scene_dispatcher
 from de_distill.eval.lerobot_env import LeRobotStackingEnv, RGBStackingEnvConfig
 from de_distill.sim import RGBStackingEnv, StackTask
+from de_distill.sim.env import STATE_NAMES
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import run_episode
 from tests.sim.helpers import stacked_cubes
@@ -95,6 +96,6 @@ def test_config_features_follow_lerobots_conventions():
 
     features = env_to_policy_features(RGBStackingEnvConfig(cameras=["front_left", "wrist"]))
     assert {k: tuple(f.shape) for k, f in features.items()} == {
-        "action": (5,), "observation.state": (8,),
+        "action": (5,), "observation.state": (len(STATE_NAMES),),
         "observation.images.front_left": (3, 64, 64),
         "observation.images.wrist": (3, 64, 64)}

@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 from de_distill.sim import ENV_ID, RGBStackingEnv
 from de_distill.sim.arena import CAMERA_NAMES
+from de_distill.sim.env import STATE_NAMES
 from de_distill.sim.objects import RGBA, TEST_TRIPLETS
 from de_distill.sim.task import StackTask, is_stacked
 from tests.sim.helpers import park_hand, place, settle, stacked_cubes
@@ -42,7 +43,7 @@ def test_importing_the_package_registers_the_environment():
             "print(type(env.unwrapped).__name__, env.reset(seed=0)[0]['state'].shape)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
-    assert out.split() == ["RGBStackingEnv", "(8,)"]
+    assert out.split() == ["RGBStackingEnv", f"({len(STATE_NAMES)},)"]
 
 
 def test_episode_truncates_at_400_steps():
@@ -158,6 +159,27 @@ def test_stack_touching_the_gripper_is_not_success(env):
     assert env.scene.grasped_object() == "red"
     assert not is_stacked(env.scene, StackTask("red", "blue"))
     assert is_stacked(env.scene, StackTask("red", "blue"), ignore_robot=True)
+
+
+def test_hand_load_is_the_contact_force_on_the_hand(env):
+    """Zero in free air; a cube held still in the air weighs on the hand with m*g; the
+    state's load components are that force."""
+    obs, _ = env.reset(seed=0)
+    scene = env.scene
+    assert obs["state"].shape == (len(STATE_NAMES),) and STATE_NAMES[8:] == (
+        "load_x", "load_y", "load_z")
+    park_hand(env, (0.6, 0.1, 0.26))
+    settle(env, 0.2)
+    np.testing.assert_array_equal(scene.hand_load(), np.zeros(3))
+    place(env, "red", (0.6, 0.0, 0.2))
+    park_hand(env, (0.6, 0.0, 0.2))
+    env.scene.data.ctrl[:] = 0.041
+    settle(env, 0.5)
+    assert scene.grasped_object() == "red"
+    weight = scene.model.body_mass[scene.object_body["red"]] * scene.model.opt.gravity
+    np.testing.assert_allclose(scene.hand_load(), weight, atol=0.02 * np.linalg.norm(weight))
+    obs = env.step(np.array([0, 0, 0, 0, 1.0], np.float32))[0]
+    np.testing.assert_allclose(obs["state"][8:], scene.hand_load(), rtol=1e-6, atol=1e-6)
 
 
 def test_success_needs_ten_steps_of_holding(env):
