@@ -1,7 +1,6 @@
 import json
 import shutil
 
-import h5py
 import numpy as np
 import pytest
 import torch
@@ -19,6 +18,7 @@ from de_distill.distill.training_data import (
 )
 from de_distill.sim import RGBStackingEnv, StackTask
 from de_distill.sim.env import STATE_NAMES
+from tests.before_load import before_wrist_load
 
 
 @pytest.fixture(scope="module")
@@ -161,18 +161,8 @@ def test_start_weight_reaches_the_batches(halves, tmp_path):
 
 @pytest.fixture(scope="module")
 def before_load(views, tmp_path_factory):
-    """``views`` as a dataset exported before the wrist load joined the state: through HDF5
-    with the proprio cut to its first eight components, imported back."""
-    root = tmp_path_factory.mktemp("before_load")
-    h5 = root / "views.hdf5"
-    assert main(["export", str(views), "--format", "hdf5", "--out", str(h5)]) == 0
-    with h5py.File(h5, "r+") as f:
-        for demo in f["data"].values():
-            proprio = demo["obs/proprio"][:, :8]
-            del demo["obs/proprio"]
-            demo["obs"].create_dataset("proprio", data=proprio)
-    assert main(["import", str(h5), "--out", str(root / "old")]) == 0
-    return root / "old"
+    """``views`` as a dataset recorded before the wrist load joined the state."""
+    return before_wrist_load(views, tmp_path_factory.mktemp("before_load"))
 
 
 def test_a_dataset_from_before_the_wrist_load_trains_a_student_of_its_eight(

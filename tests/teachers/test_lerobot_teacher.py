@@ -2,10 +2,14 @@ import numpy as np
 import pytest
 
 from de_distill.cli import main
+from de_distill.datasets.collect import CollectConfig, collect
 from de_distill.datasets.recording import read_metadata
 from de_distill.sim import RGBStackingEnv, StackTask
+from de_distill.sim.env import STATE_NAMES
 from de_distill.teachers import make_teacher
 from de_distill.teachers.rollout import PolicyError, run_episode
+from tests.before_load import before_wrist_load
+from tests.tiny_act import train_tiny_act
 
 
 def _actions(env, teacher, steps: int) -> np.ndarray:
@@ -17,6 +21,17 @@ def _actions(env, teacher, steps: int) -> np.ndarray:
         obs, *_ = env.step(actions[-1])
     return np.array(actions)
 
+
+def test_a_lerobot_policy_from_before_the_wrist_load_reads_the_leading_state(tmp_path):
+    """ACT trained on 8-component states acts on today's 11: it is given the first eight."""
+    data = collect(CollectConfig(out=str(tmp_path / "data"), episodes=1), progress=False)
+    old = train_tiny_act(before_wrist_load(data, tmp_path), tmp_path / "act")
+    teacher = make_teacher(f"lerobot:{old}")
+    assert tuple(teacher.config.input_features["observation.state"].shape) == (8,)
+    env = RGBStackingEnv(object_set="cubes")
+    actions = _actions(env, teacher, 3)
+    assert env.observation_space["state"].shape == (len(STATE_NAMES),)
+    assert actions.shape == (3, 5) and np.isfinite(actions).all()
 
 def test_lerobot_policy_directory_as_teacher(act_dir):
     teacher = make_teacher(f"lerobot:{act_dir}")
