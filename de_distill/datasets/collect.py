@@ -246,17 +246,16 @@ def _check_resume(cfg: CollectConfig, staging: Staging) -> None:
     mine["state"] = list(STATE_NAMES)
     if saved.exists():
         theirs = json.loads(saved.read_text())
-        diff = sorted(k for k in mine if k in theirs and theirs[k] != mine[k])  # a missing
-        # setting came after the run was staged: it counts as the default
-        if diff and diff != ["state"]:
+        theirs.setdefault("state", list(STATE_NAMES[:8]))  # none: staged before the wrist load
+        diff = sorted(k for k in mine if k != "state" and k in theirs and theirs[k] != mine[k])
+        # a missing setting came after the run was staged: it counts as the default
+        if diff:
             raise ValueError(f"--resume with different settings than the staged run: "
-                             f"{', '.join(d for d in diff if d != 'state')}; use the same "
-                             "flags or a new --out")
-        staged = theirs.get("state", STATE_NAMES[:8])  # none: staged before the wrist load
-        if list(staged) != mine["state"]:
-            raise ValueError(f"--resume: {staging.root} was staged with a {len(staged)}-"
-                             f"component state, this version records {len(STATE_NAMES)}; "
-                             "collect into a new --out")
+                             f"{', '.join(diff)}; use the same flags or a new --out")
+        if theirs["state"] != mine["state"]:
+            raise ValueError(f"--resume: {staging.root} was staged with a "
+                             f"{len(theirs['state'])}-component state, this version records "
+                             f"{len(STATE_NAMES)}; collect into a new --out")
     else:
         saved.write_text(json.dumps(mine))
 

@@ -63,16 +63,17 @@ def open_training_data(roots: list[str | Path], arch: str) -> TrainingData:
     datasets = [open_dataset(r) for r in roots]
     settings = [views_settings(r, arch, f"--arch {arch}") for r in roots]
     views = [_views(ds) for ds in datasets]
-    for root, got, view in zip(roots[1:], settings[1:], views[1:], strict=True):
+    widths = [dict(shapes).get(STATE, (0,))[0] for _, shapes in views]
+    for root, got, view, width in zip(roots[1:], settings[1:], views[1:], widths[1:],
+                                      strict=True):
         for key in sorted(set(got) - {"trained_task"}):
             if got[key] != settings[0][key]:
                 raise ValueError(f"cannot train on {roots[0]} and {root} together: their "
                                  f"{key}s differ ({settings[0][key]!r}, {got[key]!r}); render "
                                  "them alike first")
-        widths = [dict(v[1]).get(STATE, (0,))[0] for v in (views[0], view)]
-        if widths[0] != widths[1]:
+        if width != widths[0]:
             raise ValueError(f"cannot train on {roots[0]} and {root} together: their "
-                             f"observation.state has {widths[0]} and {widths[1]} components "
+                             f"observation.state has {widths[0]} and {width} components "
                              f"(a dataset recorded before the wrist load has 8); collect the "
                              "older one again, or train on each alone")
         if view != views[0]:
@@ -84,8 +85,8 @@ def open_training_data(roots: list[str | Path], arch: str) -> TrainingData:
     stats = stats[0] if len(stats) == 1 else aggregate_stats(stats)
     cameras = views[0][0]
     size = int(datasets[0].meta.features[camera_key(cameras[0])]["shape"][0])
-    state_dim = int(datasets[0].meta.features[STATE]["shape"][0])
-    return TrainingData(datasets, cameras, size, settings[0], sources[0], sets, stats, state_dim)
+    return TrainingData(datasets, cameras, size, settings[0], sources[0], sets, stats,
+                        widths[0])
 
 
 def start_frame_weights(episode_lengths: list[int], frames: int, weight: float) -> torch.Tensor:
