@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 from pathlib import Path
 
 import numpy as np
@@ -129,8 +131,9 @@ def load_policy(path: str | Path) -> ExecutorPolicy:
                          "policies")
     from safetensors import SafetensorError
 
-    try:
-        return classes[kind].from_pretrained(root)
+    try:  # quiet: LeRobot prints a line per load, one per eval cell and worker
+        with contextlib.redirect_stdout(io.StringIO()):
+            return classes[kind].from_pretrained(root)
     except SafetensorError as exc:
         raise ValueError(f"{root / 'model.safetensors'} is not a readable safetensors file "
                          f"({exc}); restore the checkpoint or train it again") from None

@@ -120,6 +120,17 @@ def test_cached_cells_are_redone_when_the_checkpoint_changes(tmp_path):
     assert again.mean_steps > 0 and again.weights not in ("", first.weights)
 
 
+def test_eval_of_a_checkpoint_prints_only_its_report(tmp_path, capfd):
+    """LeRobot prints a line for every policy it loads; eval loads one per cell."""
+    ckpt = tmp_path / "ckpt"
+    ExecutorPolicy(ExecutorConfig()).save_pretrained(ckpt)
+    assert main(["eval", "--policy", f"checkpoint:{ckpt}", "--sets", "cubes", "--pairs",
+                 "red-on-blue,red-on-green", "--episodes", "1", "--max-steps", "20",
+                 "--videos", "0", "--out", str(tmp_path / "eval")]) == 0
+    lines = capfd.readouterr().out.strip().splitlines()
+    assert lines[0].startswith("success per set and pair") and lines[-1].startswith("| cubes |")
+
+
 def test_max_steps_limits_every_episode_and_keys_the_cache(tmp_path):
     """A sweep's time limit cuts every episode (a program's: every call), is recorded in the
     cell, and a cell measured with another limit is not reused."""
