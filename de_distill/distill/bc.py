@@ -278,7 +278,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> Path:
     step, best, history = 0, -1.0, []
     averaged, average_updates = None, 0  # the weight average, where a resumed run left it
     if cfg.resume and (run / "last").exists():
-        policy = policy_cls.from_pretrained(run / "last")
+        policy = load_policy(run / "last")
         if cfg.ema_decay:  # last/ publishes the average; training goes on from its own weights
             averaged = {name: p.detach().clone() for name, p in policy.named_parameters()}
             load_trained_weights(run / "last", policy)
